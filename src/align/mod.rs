@@ -1,0 +1,1 @@
+//! Rotational alignment of two spheres over SO(3).

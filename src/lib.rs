@@ -1,0 +1,25 @@
+//! # cubecorr
+//!
+//! Dense point-to-point correspondences between two genus-zero triangle meshes.
+//!
+//! Pipeline (see `docs/` and the module docs):
+//! 1. [`sphere`]: conformalized mean curvature flow to the unit sphere, Moebius centring, authalic evolution;
+//! 2. [`hks`]: heat kernel signatures on the shape, carried to the sphere;
+//! 3. [`align`]: rotational alignment of the two spheres over SO(3);
+//! 4. non-rigid registration by cube-map Horn-Schunck optical flow;
+//! 5. dense forward and backward maps, and evaluation.
+//!
+//! All CPU geometry is `f64`. Meshes are read from bytes ([`mesh::io`]) so that the same code runs natively
+//! and in the browser.
+#![warn(missing_docs)]
+
+pub mod align;
+pub mod error;
+pub mod hks;
+pub mod math;
+pub mod mesh;
+pub mod operators;
+pub mod sphere;
+
+pub use error::{Error, MeshError, NumericalError, Result};
+pub use mesh::TriMesh;

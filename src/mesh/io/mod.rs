@@ -1,0 +1,1 @@
+//! Reading and writing mesh files from and to bytes.

@@ -1,0 +1,1 @@
+//! Discrete differential operators on triangle meshes and the sparse linear algebra they need.

@@ -1,0 +1,1 @@
+//! Spherical parameterisation: curvature flow, Moebius centring, authalic evolution.
