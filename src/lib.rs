@@ -6,8 +6,8 @@
 //! 1. [`sphere`]: conformalized mean curvature flow to the unit sphere, Moebius centring, authalic evolution;
 //! 2. [`hks`]: heat kernel signatures on the shape, carried to the sphere;
 //! 3. [`align`]: rotational alignment of the two spheres over SO(3);
-//! 4. non-rigid registration by cube-map Horn-Schunck optical flow;
-//! 5. dense forward and backward maps, and evaluation.
+//! 4. [`optical_flow`]: non-rigid registration by cube-map Horn-Schunck optical flow;
+//! 5. [`nearest_point`]: dense forward and backward maps; [`eval`]: geodesic error and CQC.
 //!
 //! All CPU geometry is `f64`. Meshes are read from bytes ([`mesh::io`]) so that the same code runs natively
 //! and in the browser.
@@ -15,11 +15,16 @@
 
 pub mod align;
 pub mod error;
+pub mod eval;
 pub mod hks;
 pub mod math;
 pub mod mesh;
+pub mod nearest_point;
 pub mod operators;
+pub mod optical_flow;
+pub mod progress;
 pub mod sphere;
 
 pub use error::{Error, MeshError, NumericalError, Result};
 pub use mesh::TriMesh;
+pub use progress::Progress;

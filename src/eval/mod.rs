@@ -1,0 +1,1 @@
+//! Evaluation of correspondences: geodesic distances, normalised geodesic error, CQC curves.

@@ -1,0 +1,1 @@
+//! Nearest point and point location on a triangle mesh (in progress).

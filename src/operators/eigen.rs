@@ -1,0 +1,1 @@
+//! Sparse symmetric generalised eigensolver (in progress).
