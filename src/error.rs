@@ -137,6 +137,14 @@ pub enum MeshError {
         /// Number of non-manifold vertices.
         count: usize,
     },
+    /// Some vertices are not used by any face.
+    #[error("vertex {first} is not used by any face{}", if *count > 1 { format!("; {count} unreferenced vertices in all") } else { String::new() })]
+    UnreferencedVertices {
+        /// First unreferenced vertex, 0-based.
+        first: usize,
+        /// Number of unreferenced vertices.
+        count: usize,
+    },
     /// Two faces sharing an edge orient it the same way.
     #[error("inconsistent orientation across edge ({a}, {b})")]
     InconsistentOrientation {
