@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Runs every test of the project: native cargo tests, wasm-bindgen-test in headless Chromium, and the browser
+# end-to-end tests. Installs missing tools first (scripts/setup.sh).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+
+export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"; chmod 700 "$XDG_RUNTIME_DIR"
+
+echo "== native tests (cargo test) =="
+cargo test --no-fail-fast
+
+echo "== documentation (cargo doc, warnings are errors) =="
+RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --lib
+
+echo "== wasm tests (wasm-bindgen-test, headless Chromium) =="
+export CHROMEDRIVER=/usr/bin/chromedriver
+cargo test --target wasm32-unknown-unknown --test web
+
+if [ -d tests/e2e ] && [ -f package.json ] && grep -q '"test:e2e"' package.json; then
+  echo "== browser end-to-end tests =="
+  npm run --silent test:e2e
+fi
