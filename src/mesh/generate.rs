@@ -1,1 +1,0 @@
-//! Deterministic generator of synthetic test shapes.

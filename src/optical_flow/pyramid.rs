@@ -1,0 +1,161 @@
+//! Coarse-to-fine Horn-Schunck over an image pyramid with warping, dispatching the kernels of [`super::cpu`]
+//! over all pixels (the CPU counterpart of the GPU command sequence).
+
+use super::cpu;
+use super::params::{KernelParams, ResampleParams};
+
+/// Settings of one flow solve on a stack of images (all faces at once). Part of
+/// [`super::RegistrationOptions`]; documented there.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SolveSettings {
+    /// `alpha^2` handed to the kernel (`4 alpha^2` of the energy; see [`super::cpu`]).
+    pub alpha2: f32,
+    /// Jacobi relaxation factor (1 = plain Jacobi).
+    pub omega: f32,
+    /// Jacobi iterations per warp.
+    pub iterations: usize,
+    /// Warps (re-linearisations) per pyramid level.
+    pub warps: usize,
+    /// Number of pyramid levels (1 = the given resolution only).
+    pub pyramid_levels: usize,
+    /// Share of the flow carried by image 0 when warping (0.5 symmetric, 0 one-sided).
+    pub warp_split: f32,
+}
+
+/// A stack of `faces x channels` images of `width x height` pixels, `[face][channel][y][x]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ImageStack {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Number of faces.
+    pub faces: u32,
+    /// Number of channels.
+    pub channels: u32,
+    /// The values, `faces * channels * height * width`.
+    pub data: Vec<f32>,
+}
+
+impl ImageStack {
+    /// The 2 x 2 box-downsampled stack (sizes `ceil(n / 2)`).
+    pub fn downsample(&self) -> ImageStack {
+        let dw = self.width.div_ceil(2).max(1);
+        let dh = self.height.div_ceil(2).max(1);
+        let planes = self.faces * self.channels;
+        let p = ResampleParams { src_width: self.width, src_height: self.height, dst_width: dw, dst_height: dh, planes, _pad: [0; 3] };
+        let mut data = vec![0.0f32; (planes * dw * dh) as usize];
+        for plane in 0..planes {
+            for y in 0..dh {
+                for x in 0..dw {
+                    cpu::downsample_step(&p, &self.data, &mut data, x, y, plane);
+                }
+            }
+        }
+        ImageStack { width: dw, height: dh, faces: self.faces, channels: self.channels, data }
+    }
+}
+
+fn upsample_flow(flow: &[f32], sw: u32, sh: u32, dw: u32, dh: u32, faces: u32) -> Vec<f32> {
+    let p = ResampleParams { src_width: sw, src_height: sh, dst_width: dw, dst_height: dh, planes: 2 * faces, _pad: [0; 3] };
+    let mut out = vec![0.0f32; (2 * faces * dw * dh) as usize];
+    for plane in 0..2 * faces {
+        for y in 0..dh {
+            for x in 0..dw {
+                cpu::upsample_flow_step(&p, flow, &mut out, x, y, plane);
+            }
+        }
+    }
+    out
+}
+
+fn jacobi_sweep(params: &KernelParams, motion: &[f32], flow_in: &[f32], flow_out: &mut [f32]) {
+    let npix = (params.width * params.height) as usize;
+    let per_face = |face: usize, chunk: &mut [f32]| {
+        for y in 0..params.height {
+            for x in 0..params.width {
+                let r = cpu::horn_schunck_pixel(params, motion, flow_in, x, y, face as u32);
+                let idx = (y * params.width + x) as usize;
+                chunk[idx] = r[0];
+                chunk[npix + idx] = r[1];
+            }
+        }
+    };
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        flow_out.par_chunks_mut(2 * npix).enumerate().for_each(|(f, c)| per_face(f, c));
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        flow_out.chunks_mut(2 * npix).enumerate().for_each(|(f, c)| per_face(f, c));
+    }
+}
+
+/// Horn-Schunck flow from `img0` to `img1` (same shape): coarse to fine over `settings.pyramid_levels`
+/// levels (stopping at 4 pixels), `settings.warps` warps per level, `settings.iterations` Jacobi iterations
+/// per warp. `weights`: one non-negative weight per channel.
+///
+/// Returns the flow at the finest level, `[face][component][y][x]` in pixels, defined on the midway grid
+/// when `warp_split = 0.5` (image 0 at `x - w/2` matches image 1 at `x + w/2`), on image 0's grid when 0.
+pub fn solve_flow(img0: &ImageStack, img1: &ImageStack, weights: &[f32], settings: &SolveSettings) -> Vec<f32> {
+    let mut levels0 = vec![img0.clone()];
+    let mut levels1 = vec![img1.clone()];
+    while levels0.len() < settings.pyramid_levels.max(1) {
+        let last = levels0.last().expect("non-empty");
+        if last.width < 8 || last.height < 8 {
+            break;
+        }
+        let d0 = last.downsample();
+        let d1 = levels1.last().expect("non-empty").downsample();
+        levels0.push(d0);
+        levels1.push(d1);
+    }
+    let faces = img0.faces;
+    let channels = img0.channels;
+    let mut flow: Vec<f32> = Vec::new();
+    let mut prev_dims = (0u32, 0u32);
+    for l in (0..levels0.len()).rev() {
+        let (a, b) = (&levels0[l], &levels1[l]);
+        let (w, h) = (a.width, a.height);
+        flow = if flow.is_empty() { vec![0.0; (2 * faces * w * h) as usize] } else { upsample_flow(&flow, prev_dims.0, prev_dims.1, w, h, faces) };
+        prev_dims = (w, h);
+        let params = KernelParams {
+            width: w,
+            height: h,
+            faces,
+            channels,
+            alpha2: settings.alpha2,
+            omega: settings.omega,
+            warp_split: settings.warp_split,
+            _pad: 0,
+        };
+        let n_img = (faces * channels * w * h) as usize;
+        let mut w0 = vec![0.0f32; n_img];
+        let mut w1 = vec![0.0f32; n_img];
+        let mut motion = vec![0.0f32; (5 * faces * w * h) as usize];
+        let mut scratch = vec![0.0f32; flow.len()];
+        for _ in 0..settings.warps.max(1) {
+            for face in 0..faces {
+                for y in 0..h {
+                    for x in 0..w {
+                        cpu::warp_step(&params, &a.data, &flow, -settings.warp_split, &mut w0, x, y, face);
+                        cpu::warp_step(&params, &b.data, &flow, 1.0 - settings.warp_split, &mut w1, x, y, face);
+                    }
+                }
+            }
+            for face in 0..faces {
+                for y in 0..h {
+                    for x in 0..w {
+                        cpu::gradient_step(&params, &w0, &w1, weights, &flow, &mut motion, x, y, face);
+                    }
+                }
+            }
+            for _ in 0..settings.iterations {
+                jacobi_sweep(&params, &motion, &flow, &mut scratch);
+                std::mem::swap(&mut flow, &mut scratch);
+            }
+        }
+    }
+    flow
+}

@@ -1,0 +1,457 @@
+//! The registration driver: sample both spheres into grids, solve the flow, advect the vertices, repeat
+//! coarse to fine.
+
+use super::cpu::bilinear;
+use super::cube_map::{CubeMap, CubeProjection};
+use super::equirect::Equirect;
+use super::pyramid::{solve_flow, ImageStack, SolveSettings};
+use super::sampler::MeshSampler;
+use crate::math::{triple, Real, Vec3};
+use crate::{Error, MeshError, Progress, Result};
+
+/// Which grid the flow is computed on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum GridKind {
+    /// Six extended cube faces ([`CubeMap`]), the seed's method (default).
+    #[default]
+    Cube,
+    /// One equirectangular image ([`Equirect`]), the base method, kept for comparison.
+    Equirect,
+}
+
+/// Options of [`register`]. Every field has a documented default ([`RegistrationOptions::default`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RegistrationOptions {
+    /// Grid kind. Default [`GridKind::Cube`].
+    pub grid: GridKind,
+    /// Cube face parameterisation (cube grid only). Default [`CubeProjection::EquiAngular`].
+    pub projection: CubeProjection,
+    /// Image size per level, coarse to fine, in pixels per side: the extended cube face is `n x n`, the
+    /// equirectangular image `equirect_aspect * n` wide and `n` high. Default `[16, 32, 64, 128]` (the base
+    /// method's hierarchy).
+    pub levels: Vec<usize>,
+    /// Flow solves per level; each is followed by advection of the meshes and re-sampling. Default 6.
+    pub solves_per_level: usize,
+    /// Horn-Schunck smoothness `alpha` per level (last value repeats for further levels). The kernel solves
+    /// `(J + alpha^2 I) w = alpha^2 wbar - b` (classic Horn-Schunck with the 4-neighbour mean `wbar`;
+    /// channels are normalised to unit variance, gradients are per pixel). Default `[0.5]` for all levels.
+    pub alpha: Vec<f32>,
+    /// Jacobi iterations per warp. Default 100.
+    pub iterations: usize,
+    /// Warps (re-linearisations) per pyramid level inside one solve. Default 2.
+    pub warps: usize,
+    /// Levels of the image pyramid inside one solve (1 = solve at the level's size only). Default 2.
+    pub pyramid_levels: usize,
+    /// Jacobi relaxation factor (1 = Jacobi; up to ~1.9 over-relaxes). Default 1.0.
+    pub omega: f32,
+    /// Cube margin beyond each face edge, as a fraction of the face width, in `[0, 0.45]`. Default 0.25.
+    pub margin: Real,
+    /// Width of the blend between neighbouring faces' flows around each face edge, fraction of the face
+    /// width, in `[0, margin]` (0 = the owner face's flow alone). Default 0.1.
+    pub blend: Real,
+    /// Symmetric advection (source +V/2, target -V/2, as the seed and the base method) or one-sided (source
+    /// +V, target fixed). Default true.
+    pub symmetric: bool,
+    /// Per-level channel weights (`channel_weights[level][k]`, non-negative; the last row repeats; empty =
+    /// every channel weight 1). Channels are first normalised to zero mean and unit variance over both meshes
+    /// together. Default empty.
+    pub channel_weights: Vec<Vec<f64>>,
+    /// Largest displacement of a vertex per solve, in multiples of its mean incident edge length on the
+    /// sphere. Default 1.0.
+    pub max_step: Real,
+    /// Width / height of the equirectangular image. Default 1 (N x N, as the base method).
+    pub equirect_aspect: usize,
+}
+
+impl Default for RegistrationOptions {
+    fn default() -> Self {
+        Self {
+            grid: GridKind::Cube,
+            projection: CubeProjection::EquiAngular,
+            levels: vec![16, 32, 64, 128],
+            solves_per_level: 6,
+            alpha: vec![0.5],
+            iterations: 100,
+            warps: 2,
+            pyramid_levels: 2,
+            omega: 1.0,
+            margin: 0.25,
+            blend: 0.1,
+            symmetric: true,
+            channel_weights: Vec::new(),
+            max_step: 1.0,
+            equirect_aspect: 1,
+        }
+    }
+}
+
+/// Result of [`register`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Registration {
+    /// Registered source sphere, #V_src unit vectors (same vertex order as the input).
+    pub src_positions: Vec<Vec3>,
+    /// Registered target sphere, #V_tgt unit vectors (moved only when symmetric).
+    pub tgt_positions: Vec<Vec3>,
+    /// Final mean squared signal difference: mean over source vertices and channels of
+    /// `(s_k(v) - t_k(p_v))^2`, normalised channels, `t_k` interpolated on the registered target at the
+    /// registered source position `p_v`.
+    pub residual: f64,
+    /// The same before registration.
+    pub initial_residual: f64,
+    /// The residual after each level.
+    pub level_residuals: Vec<f64>,
+    /// Inverted spherical triangles of the registered source (`(b - a) x (c - a) . a <= 0`).
+    pub src_inverted: usize,
+    /// Inverted spherical triangles of the registered target.
+    pub tgt_inverted: usize,
+    /// Inverted triangles of the inputs (source, target), for reference.
+    pub input_inverted: (usize, usize),
+    /// Vertex steps shortened by the fold guard (summed over solves and both meshes).
+    pub limited_steps: usize,
+}
+
+/// A grid instance of one level.
+#[derive(Debug, Clone, Copy)]
+enum Grid {
+    Cube(CubeMap),
+    Equi(Equirect),
+}
+
+impl Grid {
+    fn dims(&self) -> (usize, usize, usize) {
+        match self {
+            Grid::Cube(c) => (c.size, c.size, 6),
+            Grid::Equi(e) => (e.width, e.height, 1),
+        }
+    }
+
+    fn direction(&self, face: usize, x: Real, y: Real) -> Vec3 {
+        match self {
+            Grid::Cube(c) => c.pixel_direction(face, x, y),
+            Grid::Equi(e) => e.pixel_direction(x, y),
+        }
+    }
+
+    /// Tangent displacement at unit direction `d` from `flow` (faces x 2 x h x w, pixels).
+    fn displacement(&self, flow: &[f32], d: Vec3, blend: Real) -> Vec3 {
+        let (w, h, faces) = self.dims();
+        let look = |face: usize, x: Real, y: Real| {
+            let u = bilinear(flow, w as u32, h as u32, 2 * face, x as f32, y as f32) as Real;
+            let v = bilinear(flow, w as u32, h as u32, 2 * face + 1, x as f32, y as f32) as Real;
+            (u, v)
+        };
+        match self {
+            Grid::Equi(e) => {
+                let (x, y) = e.locate(d);
+                let (u, v) = look(0, x, y);
+                let (jx, jy) = e.jacobian(x, y);
+                jx * u + jy * v
+            }
+            Grid::Cube(c) => {
+                let mut acc = Vec3::ZERO;
+                let mut wsum = 0.0;
+                for face in 0..faces {
+                    let wgt = c.blend_weight(face, d, blend);
+                    if wgt <= 0.0 {
+                        continue;
+                    }
+                    let Some((x, y)) = c.locate_on(face, d) else { continue };
+                    let (u, v) = look(face, x, y);
+                    let (jx, jy) = c.jacobian(face, x, y);
+                    acc += (jx * u + jy * v) * wgt;
+                    wsum += wgt;
+                }
+                if wsum > 0.0 {
+                    acc / wsum
+                } else {
+                    Vec3::ZERO
+                }
+            }
+        }
+    }
+}
+
+/// Samples `sampler` at every pixel of `grid` into an image stack `[face][channel][y][x]`.
+fn sample_grid(grid: &Grid, sampler: &MeshSampler) -> ImageStack {
+    let (w, h, faces) = grid.dims();
+    let nk = sampler.channels();
+    let npix = w * h;
+    let mut data = vec![0.0f32; faces * nk * npix];
+    let mut buf = vec![0.0f32; nk];
+    for face in 0..faces {
+        for y in 0..h {
+            for x in 0..w {
+                let d = grid.direction(face, x as Real, y as Real);
+                sampler.sample(d, &mut buf);
+                for k in 0..nk {
+                    data[(face * nk + k) * npix + y * w + x] = buf[k];
+                }
+            }
+        }
+    }
+    ImageStack { width: w as u32, height: h as u32, faces: faces as u32, channels: nk as u32, data }
+}
+
+/// Number of triangles with `triple(a, b, c) <= 0` (inverted or degenerate on the sphere).
+pub fn count_inverted(positions: &[Vec3], faces: &[[usize; 3]]) -> usize {
+    faces.iter().filter(|f| triple(positions[f[0]], positions[f[1]], positions[f[2]]) <= 0.0).count()
+}
+
+fn exp_map(p: Vec3, v: Vec3) -> Vec3 {
+    let v = v - p * p.dot(v);
+    let a = v.length();
+    if a < 1e-300 {
+        return p;
+    }
+    (p * a.cos() + v * (a.sin() / a)).normalize()
+}
+
+fn mean_edge_angles(positions: &[Vec3], faces: &[[usize; 3]]) -> Vec<Real> {
+    let mut sum = vec![0.0; positions.len()];
+    let mut cnt = vec![0u32; positions.len()];
+    for f in faces {
+        for c in 0..3 {
+            let (a, b) = (f[c], f[(c + 1) % 3]);
+            let ang = positions[a].angle_between(positions[b]);
+            sum[a] += ang;
+            sum[b] += ang;
+            cnt[a] += 1;
+            cnt[b] += 1;
+        }
+    }
+    sum.iter().zip(&cnt).map(|(s, &c)| if c > 0 { s / c as Real } else { 0.0 }).collect()
+}
+
+/// Moves `positions` by `disp` (tangent vectors) with the step clamp and a fold guard: steps of vertices of
+/// triangles that would become inverted are halved (up to 8 times) and then cancelled. Returns the number of
+/// shortened vertex steps.
+fn advect(positions: &mut [Vec3], faces: &[[usize; 3]], disp: &mut [Vec3], max_step: Real) -> usize {
+    let edge = mean_edge_angles(positions, faces);
+    for (v, d) in disp.iter_mut().enumerate() {
+        let lim = max_step * edge[v];
+        let l = d.length();
+        if !l.is_finite() {
+            *d = Vec3::ZERO;
+        } else if l > lim {
+            *d *= lim / l;
+        }
+    }
+    let was_ok: Vec<bool> = faces.iter().map(|f| triple(positions[f[0]], positions[f[1]], positions[f[2]]) > 0.0).collect();
+    let old: Vec<Vec3> = positions.to_vec();
+    let mut scale = vec![1.0f64; positions.len()];
+    let mut limited = 0usize;
+    for round in 0..64 {
+        let new: Vec<Vec3> = old.iter().zip(disp.iter()).zip(&scale).map(|((p, d), &s)| exp_map(*p, *d * s)).collect();
+        let mut bad = false;
+        let mut hit = vec![false; positions.len()];
+        for (fi, f) in faces.iter().enumerate() {
+            if was_ok[fi] && triple(new[f[0]], new[f[1]], new[f[2]]) <= 0.0 {
+                bad = true;
+                for &v in f {
+                    hit[v] = true;
+                }
+            }
+        }
+        if !bad {
+            positions.copy_from_slice(&new);
+            return limited;
+        }
+        for (v, h) in hit.iter().enumerate() {
+            if *h && scale[v] > 0.0 {
+                scale[v] = if round < 8 { scale[v] * 0.5 } else { 0.0 };
+                limited += 1;
+            }
+        }
+    }
+    // unreachable in practice: keep the old positions
+    positions.copy_from_slice(&old);
+    limited
+}
+
+fn validate(name: &'static str, sphere: &[Vec3], faces: &[[usize; 3]], channels: &[Vec<f64>]) -> Result<()> {
+    if sphere.is_empty() || faces.is_empty() {
+        return Err(MeshError::Empty { vertices: sphere.len(), faces: faces.len() }.into());
+    }
+    for (v, p) in sphere.iter().enumerate() {
+        if !p.is_finite() || p.length() < 1e-12 {
+            return Err(MeshError::NonFinite { vertex: v }.into());
+        }
+    }
+    for (fi, f) in faces.iter().enumerate() {
+        for &i in f {
+            if i >= sphere.len() {
+                return Err(MeshError::IndexOutOfRange { face: fi, index: i, vertex_count: sphere.len() }.into());
+            }
+        }
+    }
+    for ch in channels {
+        if ch.len() != sphere.len() {
+            return Err(Error::InvalidOption { name, message: format!("a channel has {} values for {} vertices", ch.len(), sphere.len()) });
+        }
+        if ch.iter().any(|x| !x.is_finite()) {
+            return Err(Error::InvalidOption { name, message: "a channel has non-finite values".into() });
+        }
+    }
+    Ok(())
+}
+
+fn check_options(o: &RegistrationOptions, nk: usize) -> Result<()> {
+    let bad = |name: &'static str, m: &str| Err(Error::InvalidOption { name, message: m.to_string() });
+    if o.levels.is_empty() || o.levels.iter().any(|&n| !(4..=4096).contains(&n)) {
+        return bad("levels", "need at least one level, each 4..=4096 pixels");
+    }
+    if o.alpha.is_empty() || o.alpha.iter().any(|a| !(a.is_finite() && *a > 0.0)) {
+        return bad("alpha", "need at least one positive finite value");
+    }
+    if !(0.0..=0.45).contains(&o.margin) {
+        return bad("margin", "must be in [0, 0.45]");
+    }
+    if !(0.0..=o.margin).contains(&o.blend) {
+        return bad("blend", "must be in [0, margin]");
+    }
+    if !(o.omega > 0.0 && o.omega < 2.0) {
+        return bad("omega", "must be in (0, 2)");
+    }
+    if !(o.max_step.is_finite() && o.max_step > 0.0) {
+        return bad("max_step", "must be positive");
+    }
+    if o.equirect_aspect == 0 || o.equirect_aspect > 4 {
+        return bad("equirect_aspect", "must be 1..=4");
+    }
+    for row in &o.channel_weights {
+        if row.len() != nk || row.iter().any(|w| !(w.is_finite() && *w >= 0.0)) || row.iter().all(|w| *w == 0.0) {
+            return bad("channel_weights", "each row needs one non-negative weight per channel, not all zero");
+        }
+    }
+    Ok(())
+}
+
+/// Mean over source vertices and channels of the squared difference between the source signal and the
+/// target signal interpolated at the source vertex position.
+fn residual(src_pos: &[Vec3], src_vals: &[Vec<f64>], tgt: &MeshSampler, offset: &[f64], scale: &[f64]) -> f64 {
+    let nk = src_vals.len();
+    if nk == 0 {
+        return 0.0;
+    }
+    let mut buf = vec![0.0f32; nk];
+    let mut acc = 0.0;
+    for (v, p) in src_pos.iter().enumerate() {
+        tgt.sample(*p, &mut buf);
+        for k in 0..nk {
+            let s = (src_vals[k][v] - offset[k]) * scale[k];
+            let d = s - buf[k] as f64;
+            acc += d * d;
+        }
+    }
+    acc / (src_pos.len() * nk) as f64
+}
+
+/// Non-rigid registration of two spherical meshes by Horn-Schunck optical flow on a cube map (or an
+/// equirectangular grid).
+///
+/// Inputs: `src_sphere` #V_s and `tgt_sphere` #V_t vertex positions on (or near: they are normalised) the
+/// unit sphere, rotationally aligned; `src_faces`, `tgt_faces` CCW outward triangles; `src_channels[k]`,
+/// `tgt_channels[k]` one value per vertex of channel `k` (e.g. HKS at time `t_k`), same channel count on both.
+/// For each level `n` in `opts.levels` and each of `opts.solves_per_level` solves: both meshes are sampled
+/// into the grid (ray-cast point location + barycentric interpolation), the multi-channel Horn-Schunck flow
+/// is solved per face coarse to fine with warping, each vertex is moved by the flow at its direction
+/// converted to a tangent vector (blended across face edges), then mapped back to the sphere with the
+/// exponential map; symmetric: source +V/2, target -V/2.
+///
+/// Progress: stage `"optical_flow"`, fraction = solves done / total.
+///
+/// # Errors
+/// [`MeshError`] for empty meshes, bad indices or non-finite / zero positions; [`Error::InvalidOption`] for
+/// channel lengths or counts that do not match, non-finite channel values or invalid options;
+/// [`Error::Cancelled`] when `progress` cancels.
+#[allow(clippy::too_many_arguments)]
+pub fn register(
+    src_sphere: &[Vec3],
+    src_faces: &[[usize; 3]],
+    src_channels: &[Vec<f64>],
+    tgt_sphere: &[Vec3],
+    tgt_faces: &[[usize; 3]],
+    tgt_channels: &[Vec<f64>],
+    opts: &RegistrationOptions,
+    progress: &Progress,
+) -> Result<Registration> {
+    validate("src_channels", src_sphere, src_faces, src_channels)?;
+    validate("tgt_channels", tgt_sphere, tgt_faces, tgt_channels)?;
+    if src_channels.len() != tgt_channels.len() || src_channels.is_empty() {
+        return Err(Error::InvalidOption {
+            name: "tgt_channels",
+            message: format!("source has {} channels, target {} (need the same, at least 1)", src_channels.len(), tgt_channels.len()),
+        });
+    }
+    let nk = src_channels.len();
+    check_options(opts, nk)?;
+
+    // normalise each channel over both meshes together (zero mean, unit variance)
+    let mut offset = vec![0.0; nk];
+    let mut scale = vec![0.0; nk];
+    for k in 0..nk {
+        let all = src_channels[k].iter().chain(tgt_channels[k].iter());
+        let n = (src_sphere.len() + tgt_sphere.len()) as f64;
+        let mean = all.clone().sum::<f64>() / n;
+        let var = all.map(|x| (x - mean) * (x - mean)).sum::<f64>() / n;
+        offset[k] = mean;
+        scale[k] = if var > 1e-24 { 1.0 / var.sqrt() } else { 0.0 };
+    }
+
+    let mut src_pos: Vec<Vec3> = src_sphere.iter().map(|p| p.normalize()).collect();
+    let mut tgt_pos: Vec<Vec3> = tgt_sphere.iter().map(|p| p.normalize()).collect();
+    let input_inverted = (count_inverted(&src_pos, src_faces), count_inverted(&tgt_pos, tgt_faces));
+    let initial_residual = residual(&src_pos, src_channels, &MeshSampler::new(&tgt_pos, tgt_faces, tgt_channels, &offset, &scale), &offset, &scale);
+    let total = opts.levels.len() * opts.solves_per_level;
+    let mut done = 0usize;
+    let mut limited = 0usize;
+    let mut level_residuals = Vec::new();
+    progress.report("optical_flow", 0.0)?;
+    for (li, &n) in opts.levels.iter().enumerate() {
+        let grid = match opts.grid {
+            GridKind::Cube => Grid::Cube(CubeMap::new(n, opts.margin, opts.projection)),
+            GridKind::Equirect => Grid::Equi(Equirect::new(n * opts.equirect_aspect, n)),
+        };
+        let alpha = opts.alpha[li.min(opts.alpha.len() - 1)];
+        let weights: Vec<f32> = if opts.channel_weights.is_empty() {
+            vec![1.0; nk]
+        } else {
+            opts.channel_weights[li.min(opts.channel_weights.len() - 1)].iter().map(|&w| w as f32).collect()
+        };
+        let settings = SolveSettings {
+            alpha2: alpha * alpha,
+            omega: opts.omega,
+            iterations: opts.iterations,
+            warps: opts.warps,
+            pyramid_levels: opts.pyramid_levels,
+            warp_split: if opts.symmetric { 0.5 } else { 0.0 },
+        };
+        for _ in 0..opts.solves_per_level {
+            let img_s = sample_grid(&grid, &MeshSampler::new(&src_pos, src_faces, src_channels, &offset, &scale));
+            let img_t = sample_grid(&grid, &MeshSampler::new(&tgt_pos, tgt_faces, tgt_channels, &offset, &scale));
+            let flow = solve_flow(&img_s, &img_t, &weights, &settings);
+            let share = if opts.symmetric { 0.5 } else { 1.0 };
+            let mut ds: Vec<Vec3> = src_pos.iter().map(|p| grid.displacement(&flow, *p, opts.blend) * share).collect();
+            limited += advect(&mut src_pos, src_faces, &mut ds, opts.max_step);
+            if opts.symmetric {
+                let mut dt: Vec<Vec3> = tgt_pos.iter().map(|p| grid.displacement(&flow, *p, opts.blend) * -share).collect();
+                limited += advect(&mut tgt_pos, tgt_faces, &mut dt, opts.max_step);
+            }
+            done += 1;
+            progress.report("optical_flow", done as f64 / total.max(1) as f64)?;
+        }
+        level_residuals.push(residual(&src_pos, src_channels, &MeshSampler::new(&tgt_pos, tgt_faces, tgt_channels, &offset, &scale), &offset, &scale));
+    }
+    let residual = *level_residuals.last().unwrap_or(&initial_residual);
+    Ok(Registration {
+        src_inverted: count_inverted(&src_pos, src_faces),
+        tgt_inverted: count_inverted(&tgt_pos, tgt_faces),
+        src_positions: src_pos,
+        tgt_positions: tgt_pos,
+        residual,
+        initial_residual,
+        level_residuals,
+        input_inverted,
+        limited_steps: limited,
+    })
+}

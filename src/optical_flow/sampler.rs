@@ -1,0 +1,178 @@
+//! Sampling per-vertex signals of a spherical mesh at arbitrary directions (point location by ray casting
+//! from the centre + barycentric interpolation), and sampling a sampler onto a grid.
+
+use super::cube_map::{owner_face, FACE_FRAMES};
+use crate::math::{triple, Real, Vec3};
+
+/// Spatial index of the triangles of a mesh around the origin by direction: each triangle is binned in
+/// the cells of a gnomonic cube grid (`6 x B x B`, `B ~ sqrt(#F / 6)`) that its central projection
+/// overlaps; triangles wider than 0.25 rad (angular radius about their centroid) go into a list checked on
+/// every query. A query never misses: the triangle whose cone contains the direction is always among the
+/// candidates.
+#[derive(Debug, Clone)]
+pub struct DirectionLocator {
+    bins: usize,
+    offsets: Vec<u32>,
+    items: Vec<u32>,
+    big: Vec<u32>,
+}
+
+fn gnomonic(face: usize, d: Vec3) -> Option<(Real, Real)> {
+    let [n, eu, ev] = FACE_FRAMES[face];
+    let dn = d.dot(n);
+    if dn <= 0.05 * d.length() {
+        return None;
+    }
+    Some((d.dot(eu) / dn, d.dot(ev) / dn))
+}
+
+impl DirectionLocator {
+    /// Builds the index. `positions`: #V (any radius, around the origin); `faces`: #F, valid indices.
+    pub fn new(positions: &[Vec3], faces: &[[usize; 3]]) -> Self {
+        let bins = (((faces.len() as f64) / 6.0).sqrt().ceil() as usize).clamp(1, 256);
+        let ncell = 6 * bins * bins;
+        let mut cell_lists: Vec<Vec<u32>> = vec![Vec::new(); ncell];
+        let mut big = Vec::new();
+        let to_bin = |a: Real| (((a + 1.0) * 0.5 * bins as Real).floor() as i64).clamp(0, bins as i64 - 1) as usize;
+        for (fi, f) in faces.iter().enumerate() {
+            let p = [positions[f[0]].normalize_or_zero(), positions[f[1]].normalize_or_zero(), positions[f[2]].normalize_or_zero()];
+            let c = (p[0] + p[1] + p[2]).normalize_or_zero();
+            let cos_r = p.iter().map(|q| q.dot(c)).fold(1.0, Real::min);
+            if c == Vec3::ZERO || cos_r < 0.25f64.cos() {
+                big.push(fi as u32);
+                continue;
+            }
+            for face in 0..6 {
+                let mut lo = [Real::INFINITY; 2];
+                let mut hi = [Real::NEG_INFINITY; 2];
+                let mut ok = true;
+                for q in &p {
+                    match gnomonic(face, *q) {
+                        Some((a, b)) => {
+                            lo[0] = lo[0].min(a);
+                            lo[1] = lo[1].min(b);
+                            hi[0] = hi[0].max(a);
+                            hi[1] = hi[1].max(b);
+                        }
+                        None => ok = false,
+                    }
+                }
+                if !ok || lo[0] > 1.0 || lo[1] > 1.0 || hi[0] < -1.0 || hi[1] < -1.0 {
+                    continue;
+                }
+                let eps = 1e-9;
+                for j in to_bin(lo[1] - eps)..=to_bin(hi[1] + eps) {
+                    for i in to_bin(lo[0] - eps)..=to_bin(hi[0] + eps) {
+                        cell_lists[(face * bins + j) * bins + i].push(fi as u32);
+                    }
+                }
+            }
+        }
+        let mut offsets = Vec::with_capacity(ncell + 1);
+        let mut items = Vec::new();
+        offsets.push(0);
+        for l in &cell_lists {
+            items.extend_from_slice(l);
+            offsets.push(items.len() as u32);
+        }
+        Self { bins, offsets, items, big }
+    }
+
+    /// The triangle hit by the ray from the origin along `d` and its barycentric coordinates (clamped to
+    /// the triangle and renormalised; when the ray passes between triangles numerically, the most nearly
+    /// containing candidate). `None` only for an empty mesh or `d = 0`.
+    pub fn locate(&self, positions: &[Vec3], faces: &[[usize; 3]], d: Vec3) -> Option<(usize, [Real; 3])> {
+        if d == Vec3::ZERO || !d.is_finite() {
+            return None;
+        }
+        let face = owner_face(d);
+        let (a, b) = gnomonic(face, d).unwrap_or((0.0, 0.0));
+        let to_bin = |a: Real| (((a + 1.0) * 0.5 * self.bins as Real).floor() as i64).clamp(0, self.bins as i64 - 1) as usize;
+        let cell = (face * self.bins + to_bin(b)) * self.bins + to_bin(a);
+        let cands = &self.items[self.offsets[cell] as usize..self.offsets[cell + 1] as usize];
+        let mut best: Option<(usize, [Real; 3], Real)> = None;
+        let test = |t: u32, best: &mut Option<(usize, [Real; 3], Real)>| {
+            let f = faces[t as usize];
+            let (p0, p1, p2) = (positions[f[0]], positions[f[1]], positions[f[2]]);
+            let l = [triple(d, p1, p2), triple(d, p2, p0), triple(d, p0, p1)];
+            let s = l[0] + l[1] + l[2];
+            if s == 0.0 || !s.is_finite() {
+                return;
+            }
+            // the ray must hit the triangle's plane in front of the origin
+            let nrm = (p1 - p0).cross(p2 - p0);
+            if p0.dot(nrm) * d.dot(nrm) <= 0.0 {
+                return;
+            }
+            let bary = [l[0] / s, l[1] / s, l[2] / s];
+            let score = bary[0].min(bary[1]).min(bary[2]);
+            if best.as_ref().is_none_or(|b| score > b.2) {
+                *best = Some((t as usize, bary, score));
+            }
+        };
+        cands.iter().for_each(|&t| test(t, &mut best));
+        self.big.iter().for_each(|&t| test(t, &mut best));
+        if best.as_ref().is_none_or(|b| b.2 < -1e-6) {
+            // should not happen for a closed mesh around the origin: fall back to all triangles
+            (0..faces.len() as u32).for_each(|t| test(t, &mut best));
+        }
+        let (t, mut bary, _) = best?;
+        for v in bary.iter_mut() {
+            *v = v.max(0.0);
+        }
+        let s = bary[0] + bary[1] + bary[2];
+        if s > 0.0 {
+            bary.iter_mut().for_each(|v| *v /= s);
+        } else {
+            bary = [1.0 / 3.0; 3];
+        }
+        Some((t, bary))
+    }
+}
+
+/// Per-vertex signals of a spherical mesh, sampled at directions by ray casting + barycentric interpolation.
+#[derive(Debug, Clone)]
+pub struct MeshSampler<'a> {
+    positions: &'a [Vec3],
+    faces: &'a [[usize; 3]],
+    /// `[vertex][channel]`, f32, weighted channels.
+    values: Vec<f32>,
+    channels: usize,
+    locator: DirectionLocator,
+}
+
+impl<'a> MeshSampler<'a> {
+    /// `positions`: #V on (or near) the unit sphere; `faces`: #F with valid indices (unchecked here; the
+    /// driver validates); `channels[k]`: #V values of channel k, each multiplied by `scale[k]` and offset by
+    /// `-offset[k] * scale[k]` (normalisation).
+    pub fn new(positions: &'a [Vec3], faces: &'a [[usize; 3]], channels: &[Vec<f64>], offset: &[f64], scale: &[f64]) -> Self {
+        let nk = channels.len();
+        let mut values = vec![0.0f32; positions.len() * nk];
+        for (k, ch) in channels.iter().enumerate() {
+            for (v, &x) in ch.iter().enumerate() {
+                values[v * nk + k] = ((x - offset[k]) * scale[k]) as f32;
+            }
+        }
+        Self { positions, faces, values, channels: nk, locator: DirectionLocator::new(positions, faces) }
+    }
+
+    /// Number of channels.
+    pub fn channels(&self) -> usize {
+        self.channels
+    }
+
+    /// Writes the interpolated channels at direction `d` into `out` (length = channels; zeros when the mesh
+    /// is empty).
+    pub fn sample(&self, d: Vec3, out: &mut [f32]) {
+        out.iter_mut().for_each(|o| *o = 0.0);
+        if let Some((t, bary)) = self.locator.locate(self.positions, self.faces, d) {
+            let f = self.faces[t];
+            for (c, &vi) in f.iter().enumerate() {
+                let w = bary[c] as f32;
+                for (k, o) in out.iter_mut().enumerate().take(self.channels) {
+                    *o += w * self.values[vi * self.channels + k];
+                }
+            }
+        }
+    }
+}
