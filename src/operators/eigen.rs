@@ -1,1 +1,1018 @@
-//! Sparse symmetric generalised eigensolver (in progress).
+//! Sparse symmetric generalised eigensolver: the smallest `k` eigenpairs of `S phi = lambda M phi`.
+//!
+//! `S` is symmetric positive semi-definite (the cotangent stiffness matrix), `M` symmetric positive definite
+//! (a mass matrix). This module is a reusable piece: [`lanczos_shift_invert`] is generic over any
+//! [`ShiftInvertOperator`] (a mass product `x -> M x` and a solve `x -> (S - sigma M)^-1 x`), and
+//! [`smallest_eigenpairs`] wires it to the crate's sparse Cholesky factorisation.
+//!
+//! # Algorithm
+//! * **Spectral transformation** (Ericsson & Ruhe 1980). With a shift `sigma < 0` below the spectrum, the
+//!   operator `Op = (S - sigma M)^-1 M` is self-adjoint in the `M` inner product `<x, y>_M = x^T M y`, has
+//!   the same eigenvectors, and eigenvalues `theta = 1 / (lambda - sigma)`. The smallest `lambda` become the
+//!   largest, well separated `theta`, so a Krylov method converges in few steps. `S - sigma M` is symmetric
+//!   positive definite and is factored once by sparse Cholesky; every step costs one pair of triangular
+//!   solves and a few sparse products with `M`.
+//! * **Lanczos with full reorthogonalisation** in the `M` inner product. Each new vector is first reduced
+//!   by the three-term recurrence, then Gram–Schmidt-orthogonalised against the whole basis (classical
+//!   Gram–Schmidt as two dense matrix–vector products), and once more when the first pass cancelled more
+//!   than `1 - 1/sqrt 2` of its norm (the Daniel–Gragg–Kaufman–Stewart criterion; "twice is enough",
+//!   Parlett, *The Symmetric Eigenvalue Problem*, 1980/1998, ch. 6). The basis stays `M`-orthonormal to
+//!   working precision, so no spurious copies of converged eigenvalues appear.
+//! * **Thick restart** (Wu & Simon, *Thick-restart Lanczos method for large symmetric eigenvalue
+//!   problems*, SIAM J. Matrix Anal. Appl. 22(2), 2000). The Krylov dimension `m` is bounded (default
+//!   `max(2k + 20, k + 40)`, at most `n`). When the basis is full, the projected matrix `H` (tridiagonal on
+//!   the first cycle, "arrowhead + tridiagonal" after a restart) is diagonalised by a dense symmetric
+//!   eigensolver written here ([`symmetric_eigen`]: Householder tridiagonalisation and implicit QL with
+//!   Wilkinson shifts). The best `k + (m - k) / 2` Ritz vectors are kept together with the residual
+//!   direction and the iteration continues from there. Memory is `n (m + 1)` doubles for the basis plus
+//!   `m^2` for `H`.
+//! * **Convergence**: the Ritz pair `(theta, y)` has `||Op y - theta y||_M = |beta_m e_m^T s|`; it is
+//!   accepted when this is at most `tolerance * theta` (the criterion of ARPACK). The eigenvalue reported by
+//!   [`smallest_eigenpairs`] is the Rayleigh quotient `phi^T S phi` (phi is `M`-normalised) and the true
+//!   residual `||S phi - lambda M phi||_2 / ((|lambda| + |sigma|) ||M phi||_2)` is returned with it.
+//! * The start vector is a seeded pseudo-random vector (splitmix64) mapped once through `Op`, so results
+//!   are deterministic for a given seed, and identical natively and on wasm (everything runs sequentially;
+//!   no threads are needed).
+//!
+//! Multiple eigenvalues (e.g. the `2l + 1`-fold spectrum of a round sphere) are found because rounding in
+//! the solves seeds every eigendirection and the restarted process keeps amplifying what it has not yet
+//! captured; the tests check full multiplicities on icospheres.
+
+use crate::progress::Progress;
+use crate::{Error, NumericalError, Result};
+use faer::linalg::matmul::matmul;
+use faer::{Accum, MatMut, MatRef, Par};
+use nalgebra_sparse::{CooMatrix, CscMatrix};
+
+/// Relative default shift: with `shift: None`, `sigma = -DEFAULT_SHIFT_REL * 4 pi / area`, where
+/// `area = 1^T M 1` is the total area and `4 pi / area` is Weyl's estimate of the eigenvalue spacing of a
+/// surface (`lambda_i ~ 4 pi i / area`). For a unit-area mesh `sigma ~ -0.126`.
+pub const DEFAULT_SHIFT_REL: f64 = 1e-2;
+
+/// The operator pair a shift-invert eigensolver needs, for `S phi = lambda M phi` about a shift `sigma`.
+///
+/// Vectors have length [`ShiftInvertOperator::dim`].
+pub trait ShiftInvertOperator {
+    /// Problem size `n`.
+    fn dim(&self) -> usize;
+
+    /// `y = M x` (`M` symmetric positive definite). `x` and `y` have length `n`.
+    fn mass_mul(&self, x: &[f64], y: &mut [f64]);
+
+    /// `x <- (S - sigma M)^-1 x` (`S - sigma M` symmetric positive definite).
+    ///
+    /// # Errors
+    /// Any failure of the underlying solver; it is passed through.
+    fn shifted_solve_in_place(&self, x: &mut [f64]) -> Result<()>;
+}
+
+/// Options of the generic shift-invert Lanczos core [`lanczos_shift_invert`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct LanczosOptions {
+    /// Number of wanted eigenpairs (the largest `theta`, i.e. the `lambda` closest above the shift).
+    /// Default 200. Must satisfy `1 <= nev <= n`.
+    pub nev: usize,
+    /// Krylov basis size `m` (memory: `n (m + 1)` doubles). `None` (default): `max(2 nev + 20, nev + 40)`,
+    /// clamped to `n`. Must exceed `nev` unless it equals `n`.
+    pub krylov_dim: Option<usize>,
+    /// Relative residual tolerance on `||Op y - theta y||_M <= tolerance * theta`. Default `1e-10`.
+    pub tolerance: f64,
+    /// Maximum number of thick restarts. Default 100.
+    pub max_restarts: usize,
+    /// Seed of the start vector. Default `0x5eed_1a2c_0500_0001`.
+    pub seed: u64,
+}
+
+impl Default for LanczosOptions {
+    fn default() -> Self {
+        Self { nev: 200, krylov_dim: None, tolerance: 1e-10, max_restarts: 100, seed: 0x5eed_1a2c_0500_0001 }
+    }
+}
+
+/// Result of [`lanczos_shift_invert`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct LanczosOutput {
+    /// Converged eigenvalues `theta` of `Op = (S - sigma M)^-1 M`, descending, `nev` entries.
+    pub theta: Vec<f64>,
+    /// `M`-orthonormal Ritz vectors, column-major `n x nev` (column `i` belongs to `theta[i]`).
+    pub vectors: Vec<f64>,
+    /// Residual estimates `||Op y - theta y||_M / theta`, `nev` entries.
+    pub residual_estimates: Vec<f64>,
+    /// Number of thick restarts performed (0 when the first basis sufficed).
+    pub restarts: usize,
+    /// Number of applications of `Op` (shifted solves).
+    pub operator_applications: usize,
+    /// Krylov basis size `m` actually used.
+    pub krylov_dim: usize,
+}
+
+/// Options of [`smallest_eigenpairs`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct EigenOptions {
+    /// Number of eigenpairs, smallest first (`lambda_0 ~ 0` included). Default 200 (METHOD.md stage 4).
+    /// Must satisfy `1 <= k < n`.
+    pub k: usize,
+    /// Shift `sigma` (units of `lambda`: 1 / length^2), must be negative. `None` (default):
+    /// `-DEFAULT_SHIFT_REL * 4 pi / area` (see [`DEFAULT_SHIFT_REL`]; `-0.126` on a unit-area mesh).
+    pub shift: Option<f64>,
+    /// Relative residual tolerance of the Lanczos iteration (see [`LanczosOptions::tolerance`]).
+    /// Default `1e-10`.
+    pub tolerance: f64,
+    /// Maximum number of thick restarts. Default 100.
+    pub max_restarts: usize,
+    /// Krylov basis size; `None` (default): `max(2k + 20, k + 40)` clamped to `n`. A smaller value (at
+    /// least `k + 20` is sensible) saves memory at the cost of more restarts.
+    pub krylov_dim: Option<usize>,
+    /// Seed of the start vector. Default `0x5eed_1a2c_0500_0001`.
+    pub seed: u64,
+}
+
+impl Default for EigenOptions {
+    fn default() -> Self {
+        let l = LanczosOptions::default();
+        Self {
+            k: 200,
+            shift: None,
+            tolerance: l.tolerance,
+            max_restarts: l.max_restarts,
+            krylov_dim: None,
+            seed: l.seed,
+        }
+    }
+}
+
+/// The smallest eigenpairs of `S phi = lambda M phi`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EigenPairs {
+    /// Eigenvalues, ascending, `k` entries (units 1 / length^2 of the mesh). `values[0] ~ 0` for a closed
+    /// connected mesh.
+    pub values: Vec<f64>,
+    /// `M`-orthonormal eigenvectors (`phi_i^T M phi_j = delta_ij`), column-major `n x k`: entry
+    /// `vectors[i * n + v]` is `phi_i` at vertex `v`.
+    pub vectors: Vec<f64>,
+    /// Number of rows `n` (vertices).
+    pub n: usize,
+    /// Relative true residuals `||S phi - lambda M phi||_2 / ((|lambda| + |sigma|) ||M phi||_2)`, `k` entries.
+    pub residuals: Vec<f64>,
+    /// The shift `sigma` used.
+    pub shift: f64,
+    /// Thick restarts performed.
+    pub restarts: usize,
+    /// Shifted solves performed.
+    pub operator_applications: usize,
+    /// Krylov basis size used.
+    pub krylov_dim: usize,
+}
+
+impl EigenPairs {
+    /// Number of eigenpairs `k`.
+    pub fn len(&self) -> usize {
+        self.values.len()
+    }
+
+    /// True when there are no eigenpairs.
+    pub fn is_empty(&self) -> bool {
+        self.values.is_empty()
+    }
+
+    /// Eigenvector `i` (length `n`).
+    ///
+    /// # Panics
+    /// If `i >= self.len()`.
+    pub fn vector(&self, i: usize) -> &[f64] {
+        &self.vectors[i * self.n..(i + 1) * self.n]
+    }
+
+    /// Largest entry of [`EigenPairs::residuals`] (0 when empty).
+    pub fn max_residual(&self) -> f64 {
+        self.residuals.iter().copied().fold(0.0, f64::max)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Small helpers.
+
+/// splitmix64 (Steele, Lea, Flood 2014): a tiny seeded generator for start vectors.
+struct SplitMix64(u64);
+
+impl SplitMix64 {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [-1, 1).
+    fn next_signed(&mut self) -> f64 {
+        ((self.next_u64() >> 11) as f64) * (2.0 / (1u64 << 53) as f64) - 1.0
+    }
+}
+
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    // Four accumulators so the loop vectorises.
+    let mut s = [0.0f64; 4];
+    let ca = a.chunks_exact(4);
+    let cb = b.chunks_exact(4);
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        s[0] += x[0] * y[0];
+        s[1] += x[1] * y[1];
+        s[2] += x[2] * y[2];
+        s[3] += x[3] * y[3];
+    }
+    let mut t = (s[0] + s[1]) + (s[2] + s[3]);
+    for (x, y) in ra.iter().zip(rb) {
+        t += x * y;
+    }
+    t
+}
+
+#[inline]
+fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += alpha * xi;
+    }
+}
+
+#[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
+fn gemm_par() -> Par {
+    Par::rayon(0)
+}
+
+#[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
+fn gemm_par() -> Par {
+    Par::Seq
+}
+
+/// `c = V^T x` for the first `cols` columns of the column-major `n x *` basis `v`.
+fn basis_tmul(v: &[f64], n: usize, cols: usize, x: &[f64], c: &mut [f64]) {
+    let vm = MatRef::from_column_major_slice(&v[..n * cols], n, cols);
+    let xm = MatRef::from_column_major_slice(x, n, 1);
+    let cm = MatMut::from_column_major_slice_mut(&mut c[..cols], cols, 1);
+    matmul(cm, Accum::Replace, vm.transpose(), xm, 1.0, Par::Seq);
+}
+
+/// `x -= V c` for the first `cols` columns of `v`.
+fn basis_sub(v: &[f64], n: usize, cols: usize, c: &[f64], x: &mut [f64]) {
+    let vm = MatRef::from_column_major_slice(&v[..n * cols], n, cols);
+    let cm = MatRef::from_column_major_slice(&c[..cols], cols, 1);
+    let xm = MatMut::from_column_major_slice_mut(x, n, 1);
+    matmul(xm, Accum::Add, vm, cm, -1.0, Par::Seq);
+}
+
+/// `y = A x` for a CSC matrix (any shape; `x` has `ncols` entries, `y` has `nrows`).
+fn csc_mul(a: &CscMatrix<f64>, x: &[f64], y: &mut [f64]) {
+    y.iter_mut().for_each(|v| *v = 0.0);
+    let (offsets, rows, vals) = a.csc_data();
+    for (c, xc) in x.iter().enumerate() {
+        if *xc == 0.0 {
+            continue;
+        }
+        for idx in offsets[c]..offsets[c + 1] {
+            y[rows[idx]] += vals[idx] * xc;
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Dense symmetric eigensolver.
+
+/// All eigenpairs of a dense symmetric `n x n` matrix `a` (column-major; only symmetry is assumed, both
+/// triangles are read and averaged).
+///
+/// Householder reduction to tridiagonal form followed by the implicit QL algorithm with Wilkinson shifts,
+/// accumulating the orthogonal transformations. Cost about `9 n^3` flops. Returns `(values, vectors)`:
+/// eigenvalues ascending and orthonormal eigenvectors column-major `n x n` (column `i` for `values[i]`).
+///
+/// # Errors
+/// [`Error::InvalidOption`] when `a.len() != n * n`; [`NumericalError::Diverged`] on non-finite entries;
+/// [`NumericalError::NotConverged`] if QL needs more than 60 sweeps for one eigenvalue (not observed).
+pub fn symmetric_eigen(a: &[f64], n: usize) -> Result<(Vec<f64>, Vec<f64>)> {
+    if a.len() != n * n {
+        return Err(Error::InvalidOption {
+            name: "matrix",
+            message: format!("{} entries for a {n} x {n} matrix", a.len()),
+        });
+    }
+    if a.iter().any(|x| !x.is_finite()) {
+        return Err(NumericalError::Diverged {
+            stage: "dense symmetric eigensolver",
+            message: "non-finite matrix entry".into(),
+        }
+        .into());
+    }
+    if n == 0 {
+        return Ok((Vec::new(), Vec::new()));
+    }
+    // Symmetrised working copy.
+    let mut z = vec![0.0; n * n];
+    for c in 0..n {
+        for r in 0..n {
+            z[c * n + r] = 0.5 * (a[c * n + r] + a[r * n + c]);
+        }
+    }
+    let (mut d, mut e, q) = tridiagonalize(z, n);
+    let mut q = q;
+    tridiagonal_ql(&mut d, &mut e, &mut q, n)?;
+    // Sort ascending.
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&i, &j| d[i].total_cmp(&d[j]));
+    let values: Vec<f64> = order.iter().map(|&i| d[i]).collect();
+    let mut vectors = vec![0.0; n * n];
+    for (dst, &src) in order.iter().enumerate() {
+        vectors[dst * n..(dst + 1) * n].copy_from_slice(&q[src * n..(src + 1) * n]);
+    }
+    Ok((values, vectors))
+}
+
+/// Householder tridiagonalisation `A = Q T Q^T` of the symmetric column-major `z` (consumed).
+/// Returns `(diag, offdiag, Q)`; `offdiag[i]` couples rows `i` and `i + 1` (`offdiag[n - 1] = 0`).
+fn tridiagonalize(mut z: Vec<f64>, n: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let mut e = vec![0.0; n];
+    let mut p = vec![0.0; n];
+    // Reflector k acts on rows/cols k+1..n; its unit vector is stored in column k below the diagonal,
+    // and `has_reflector[k]` tells whether it is the identity.
+    let mut has_reflector = vec![false; n];
+    for k in 0..n.saturating_sub(2) {
+        let len = n - k - 1;
+        let x = &mut z[k * n + k + 1..k * n + n];
+        let xnorm = dot(x, x).sqrt();
+        if xnorm == 0.0 {
+            e[k] = 0.0;
+            continue;
+        }
+        let alpha = if x[0] > 0.0 { -xnorm } else { xnorm };
+        x[0] -= alpha;
+        let vnorm = dot(x, x).sqrt();
+        x.iter_mut().for_each(|t| *t /= vnorm);
+        e[k] = alpha;
+        has_reflector[k] = true;
+        let v: Vec<f64> = x.to_vec();
+        // p = A22 v
+        let p = &mut p[..len];
+        p.iter_mut().for_each(|t| *t = 0.0);
+        for (jj, vj) in v.iter().enumerate() {
+            let col = (k + 1 + jj) * n + k + 1;
+            axpy(*vj, &z[col..col + len], p);
+        }
+        let kk = dot(&v, p);
+        // q = p - (v.p) v, stored in p.
+        axpy(-kk, &v, p);
+        // A22 -= 2 (v q^T + q v^T)
+        for jj in 0..len {
+            let col = (k + 1 + jj) * n + k + 1;
+            let (qj, vj) = (2.0 * p[jj], 2.0 * v[jj]);
+            let colv = &mut z[col..col + len];
+            for ii in 0..len {
+                colv[ii] -= v[ii] * qj + p[ii] * vj;
+            }
+        }
+    }
+    if n >= 2 {
+        e[n - 2] = z[(n - 2) * n + n - 1];
+    }
+    let d: Vec<f64> = (0..n).map(|i| z[i * n + i]).collect();
+    // Accumulate Q = H_0 H_1 ... H_{n-3}, applied backwards to the identity.
+    let mut q = vec![0.0; n * n];
+    for i in 0..n {
+        q[i * n + i] = 1.0;
+    }
+    for k in (0..n.saturating_sub(2)).rev() {
+        if !has_reflector[k] {
+            continue;
+        }
+        let len = n - k - 1;
+        let v = &z[k * n + k + 1..k * n + n];
+        for c in k + 1..n {
+            let col = &mut q[c * n + k + 1..c * n + n];
+            let s = 2.0 * dot(v, col);
+            if s != 0.0 {
+                axpy(-s, v, col);
+            }
+        }
+        debug_assert_eq!(v.len(), len);
+    }
+    (d, e, q)
+}
+
+/// Implicit QL with Wilkinson shifts on the tridiagonal `(d, e)`; rotations are accumulated into the
+/// columns of the column-major `z` (`n x n`). On return `d` holds the eigenvalues (unsorted).
+fn tridiagonal_ql(d: &mut [f64], e: &mut [f64], z: &mut [f64], n: usize) -> Result<()> {
+    if n == 0 {
+        return Ok(());
+    }
+    e[n - 1] = 0.0;
+    for l in 0..n {
+        let mut iter = 0usize;
+        loop {
+            // Find a negligible off-diagonal element at or after l.
+            let mut m = l;
+            while m + 1 < n {
+                let dd = d[m].abs() + d[m + 1].abs();
+                if e[m].abs() <= f64::EPSILON * dd {
+                    break;
+                }
+                m += 1;
+            }
+            if m == l {
+                break;
+            }
+            iter += 1;
+            if iter > 60 {
+                return Err(NumericalError::NotConverged {
+                    stage: "dense symmetric eigensolver",
+                    iterations: iter,
+                    residual: e[l].abs(),
+                }
+                .into());
+            }
+            // Wilkinson shift from the leading 2x2 block.
+            let mut g = (d[l + 1] - d[l]) / (2.0 * e[l]);
+            let mut r = g.hypot(1.0);
+            g = d[m] - d[l] + e[l] / (g + r.copysign(g));
+            let (mut s, mut c, mut p) = (1.0f64, 1.0f64, 0.0f64);
+            let mut deflated = false;
+            let mut i = m;
+            while i > l {
+                i -= 1;
+                let f = s * e[i];
+                let b = c * e[i];
+                r = f.hypot(g);
+                e[i + 1] = r;
+                if r == 0.0 {
+                    // Underflow: split the matrix here and restart.
+                    d[i + 1] -= p;
+                    e[m] = 0.0;
+                    deflated = true;
+                    break;
+                }
+                s = f / r;
+                c = g / r;
+                g = d[i + 1] - p;
+                r = (d[i] - g) * s + 2.0 * c * b;
+                p = s * r;
+                d[i + 1] = g + p;
+                g = c * r - b;
+                // Rotate columns i and i+1 of z.
+                let (left, right) = z.split_at_mut((i + 1) * n);
+                let zi = &mut left[i * n..];
+                let zi1 = &mut right[..n];
+                for k in 0..n {
+                    let t = zi1[k];
+                    zi1[k] = s * zi[k] + c * t;
+                    zi[k] = c * zi[k] - s * t;
+                }
+            }
+            if deflated {
+                continue;
+            }
+            d[l] -= p;
+            e[l] = g;
+            e[m] = 0.0;
+        }
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Shift-invert Lanczos with full reorthogonalisation and thick restart.
+
+/// DGKS threshold: reorthogonalise again when a pass keeps less than this fraction of the norm.
+const DGKS_ETA: f64 = std::f64::consts::FRAC_1_SQRT_2;
+
+/// Largest `nev` eigenvalues `theta` of `Op = (S - sigma M)^-1 M` and their `M`-orthonormal eigenvectors,
+/// by thick-restart Lanczos with full reorthogonalisation (see the module documentation).
+///
+/// `progress` receives stage `"eigensolver"` with the fraction of wanted pairs converged so far.
+///
+/// # Errors
+/// [`Error::InvalidOption`] for `nev == 0`, `nev > n`, `n == 0`, a Krylov size `<= nev` (unless `= n`), or
+/// a non-positive / non-finite tolerance; [`NumericalError::Diverged`] when the operator produces
+/// non-finite values or a non-positive `M`-norm; [`NumericalError::NotConverged`] after `max_restarts`
+/// restarts (the residual reported is the worst relative residual estimate); errors of the operator and
+/// [`Error::Cancelled`] are passed through.
+pub fn lanczos_shift_invert<O: ShiftInvertOperator + ?Sized>(
+    op: &O,
+    opts: &LanczosOptions,
+    progress: &Progress,
+) -> Result<LanczosOutput> {
+    let n = op.dim();
+    let nev = opts.nev;
+    if n == 0 {
+        return Err(Error::InvalidOption { name: "k", message: "the problem is empty (n = 0)".into() });
+    }
+    if nev == 0 || nev > n {
+        return Err(Error::InvalidOption { name: "k", message: format!("k = {nev}, must be in 1..={n}") });
+    }
+    if !(opts.tolerance.is_finite() && opts.tolerance > 0.0) {
+        return Err(Error::InvalidOption {
+            name: "tolerance",
+            message: format!("{} (must be positive and finite)", opts.tolerance),
+        });
+    }
+    let m = opts.krylov_dim.unwrap_or((2 * nev + 20).max(nev + 40)).min(n);
+    if m <= nev && m < n {
+        return Err(Error::InvalidOption {
+            name: "krylov_dim",
+            message: format!("{m} must exceed k = {nev} (or equal n = {n})"),
+        });
+    }
+    let diverged = |msg: &str| -> Error {
+        NumericalError::Diverged { stage: "eigensolver", message: msg.to_string() }.into()
+    };
+
+    let mut v = vec![0.0; n * (m + 1)];
+    let mut h = vec![0.0; m * m];
+    let mut mv = vec![0.0; n];
+    let mut w = vec![0.0; n];
+    let mut mw = vec![0.0; n];
+    let mut coef = vec![0.0; m + 1];
+    let mut rng = SplitMix64(opts.seed);
+    let mut applications = 0usize;
+    let mut scale = 0.0f64; // running estimate of ||Op||_M (largest alpha seen)
+
+    // Start vector: random, mapped once through Op, M-normalised.
+    for x in w.iter_mut() {
+        *x = rng.next_signed();
+    }
+    op.mass_mul(&w, &mut mv);
+    w.copy_from_slice(&mv);
+    op.shifted_solve_in_place(&mut w)?;
+    applications += 1;
+    op.mass_mul(&w, &mut mw);
+    let nrm = dot(&w, &mw);
+    if !(nrm.is_finite() && nrm > 0.0) {
+        return Err(diverged("start vector has no positive M-norm (is S - sigma M positive definite?)"));
+    }
+    let inv = 1.0 / nrm.sqrt();
+    for (dst, x) in v[..n].iter_mut().zip(&w) {
+        *dst = x * inv;
+    }
+
+    let mut j0 = 0usize; // first step of the current cycle (= number of kept Ritz vectors)
+    let mut restarts = 0usize;
+    let mut exhausted = false; // the basis spans an invariant subspace that fills R^n
+    let mut nconv_prev = 0usize;
+    loop {
+        let mut beta_m = 0.0;
+        for j in j0..m {
+            // w = Op v_j, mv = M v_j.
+            {
+                let vj = &v[j * n..(j + 1) * n];
+                op.mass_mul(vj, &mut mv);
+            }
+            w.copy_from_slice(&mv);
+            op.shifted_solve_in_place(&mut w)?;
+            applications += 1;
+            if w.iter().any(|x| !x.is_finite()) {
+                return Err(diverged("shifted solve produced non-finite values"));
+            }
+            let mut alpha = dot(&w, &mv);
+            scale = scale.max(alpha.abs());
+            // Known couplings: the arrow after a restart, or beta_j of the recurrence.
+            if j == j0 {
+                for i in 0..j {
+                    let hij = h[j * m + i];
+                    if hij != 0.0 {
+                        axpy(-hij, &v[i * n..(i + 1) * n], &mut w);
+                    }
+                }
+            } else {
+                let b = h[j * m + j - 1];
+                axpy(-b, &v[(j - 1) * n..j * n], &mut w);
+            }
+            axpy(-alpha, &v[j * n..(j + 1) * n], &mut w);
+            // Full reorthogonalisation (classical Gram-Schmidt, DGKS repeat).
+            op.mass_mul(&w, &mut mw);
+            let mut nrm0 = dot(&w, &mw).max(0.0).sqrt();
+            let mut nrm = nrm0;
+            for _pass in 0..3 {
+                basis_tmul(&v, n, j + 1, &mw, &mut coef);
+                basis_sub(&v, n, j + 1, &coef, &mut w);
+                alpha += coef[j];
+                op.mass_mul(&w, &mut mw);
+                nrm = dot(&w, &mw).max(0.0).sqrt();
+                if nrm > DGKS_ETA * nrm0 {
+                    break;
+                }
+                nrm0 = nrm;
+            }
+            h[j * m + j] = alpha;
+            let breakdown = !(nrm > 100.0 * f64::EPSILON * scale);
+            let next = j + 1;
+            let beta;
+            if breakdown {
+                beta = 0.0;
+                if next >= n {
+                    exhausted = true;
+                    v[next * n..(next + 1) * n].iter_mut().for_each(|x| *x = 0.0);
+                } else if !random_orthonormal(op, &mut v, n, next, &mut rng, &mut w, &mut mw, &mut coef) {
+                    // Numerically no room left: the basis is (numerically) all of R^n.
+                    exhausted = true;
+                    v[next * n..(next + 1) * n].iter_mut().for_each(|x| *x = 0.0);
+                }
+            } else {
+                beta = nrm;
+                let inv = 1.0 / nrm;
+                for (dst, x) in v[next * n..(next + 1) * n].iter_mut().zip(&w) {
+                    *dst = x * inv;
+                }
+            }
+            if next < m {
+                h[next * m + j] = beta;
+                h[j * m + next] = beta;
+            } else {
+                beta_m = beta;
+            }
+            if j % 16 == 0 {
+                let f = (nconv_prev as f64 + (nev - nconv_prev) as f64 * (next - j0) as f64 / (m - j0) as f64)
+                    / nev as f64;
+                progress.report("eigensolver", 0.99 * f)?;
+            }
+            if exhausted {
+                // Only possible at next == n == m in exact arithmetic; if it happens earlier the Ritz
+                // problem is solved on the basis built so far.
+                if next < m {
+                    return finish_small(op, &v, &h, n, m, next, nev, restarts, applications, progress);
+                }
+            }
+        }
+
+        // Ritz pairs of H (m x m), descending.
+        let (vals, vecs) = symmetric_eigen(&h, m)?;
+        let order: Vec<usize> = (0..m).rev().collect();
+        let resid: Vec<f64> = order.iter().map(|&c| (beta_m * vecs[c * m + m - 1]).abs()).collect();
+        let theta: Vec<f64> = order.iter().map(|&c| vals[c]).collect();
+        let mut nconv = 0;
+        let mut worst = 0.0f64;
+        for i in 0..nev {
+            let rel = resid[i] / theta[i].abs().max(f64::MIN_POSITIVE);
+            worst = worst.max(rel);
+            if rel <= opts.tolerance {
+                nconv += 1;
+            }
+        }
+        nconv_prev = nconv;
+        progress.report("eigensolver", 0.99 * nconv as f64 / nev as f64)?;
+        if nconv == nev || exhausted {
+            let mut y = vec![0.0; m * nev];
+            for (dst, &c) in order.iter().take(nev).enumerate() {
+                y[dst * m..(dst + 1) * m].copy_from_slice(&vecs[c * m..(c + 1) * m]);
+            }
+            let mut x = vec![0.0; n * nev];
+            matmul(
+                MatMut::from_column_major_slice_mut(&mut x, n, nev),
+                Accum::Replace,
+                MatRef::from_column_major_slice(&v[..n * m], n, m),
+                MatRef::from_column_major_slice(&y, m, nev),
+                1.0,
+                gemm_par(),
+            );
+            progress.report("eigensolver", 1.0)?;
+            return Ok(LanczosOutput {
+                theta: theta[..nev].to_vec(),
+                vectors: x,
+                residual_estimates: (0..nev).map(|i| resid[i] / theta[i].abs().max(f64::MIN_POSITIVE)).collect(),
+                restarts,
+                operator_applications: applications,
+                krylov_dim: m,
+            });
+        }
+        if restarts >= opts.max_restarts {
+            return Err(NumericalError::NotConverged { stage: "eigensolver", iterations: restarts, residual: worst }
+                .into());
+        }
+        restarts += 1;
+
+        // Thick restart: keep the best `keep` Ritz vectors and the residual direction.
+        let keep = (nev + (m - nev) / 2).clamp(nev.min(m - 1), m - 1);
+        let mut y = vec![0.0; m * keep];
+        for (dst, &c) in order.iter().take(keep).enumerate() {
+            y[dst * m..(dst + 1) * m].copy_from_slice(&vecs[c * m..(c + 1) * m]);
+        }
+        restart_basis(&mut v, n, m, &y, keep);
+        // v_keep <- v_m (the normalised residual direction).
+        let (head, tail) = v.split_at_mut(m * n);
+        head[keep * n..(keep + 1) * n].copy_from_slice(&tail[..n]);
+        h.iter_mut().for_each(|x| *x = 0.0);
+        for i in 0..keep {
+            h[i * m + i] = theta[i];
+            let s = beta_m * y[i * m + m - 1];
+            h[keep * m + i] = s;
+            h[i * m + keep] = s;
+        }
+        j0 = keep;
+    }
+}
+
+/// `V[:, 0..keep] <- V[:, 0..m] Y` in row blocks (bounded scratch).
+fn restart_basis(v: &mut [f64], n: usize, m: usize, y: &[f64], keep: usize) {
+    const BLOCK: usize = 512;
+    let mut tmp = vec![0.0; BLOCK.min(n) * keep];
+    let ym = MatRef::from_column_major_slice(y, m, keep);
+    let mut r0 = 0;
+    while r0 < n {
+        let rows = BLOCK.min(n - r0);
+        {
+            let lhs = MatRef::from_column_major_slice_with_stride(&v[r0..], rows, m, n);
+            let dst = MatMut::from_column_major_slice_mut(&mut tmp[..rows * keep], rows, keep);
+            matmul(dst, Accum::Replace, lhs, ym, 1.0, gemm_par());
+        }
+        for c in 0..keep {
+            v[c * n + r0..c * n + r0 + rows].copy_from_slice(&tmp[c * rows..(c + 1) * rows]);
+        }
+        r0 += rows;
+    }
+}
+
+/// Puts a random vector, `M`-orthonormalised against columns `0..col` of `v`, into column `col`.
+/// Returns false when nothing independent is left.
+#[allow(clippy::too_many_arguments)]
+fn random_orthonormal<O: ShiftInvertOperator + ?Sized>(
+    op: &O,
+    v: &mut [f64],
+    n: usize,
+    col: usize,
+    rng: &mut SplitMix64,
+    w: &mut [f64],
+    mw: &mut [f64],
+    coef: &mut [f64],
+) -> bool {
+    for x in w.iter_mut() {
+        *x = rng.next_signed();
+    }
+    op.mass_mul(w, mw);
+    let nrm_start = dot(w, mw).max(0.0).sqrt();
+    for _ in 0..2 {
+        basis_tmul(v, n, col, mw, coef);
+        basis_sub(v, n, col, coef, w);
+        op.mass_mul(w, mw);
+    }
+    let nrm = dot(w, mw).max(0.0).sqrt();
+    if !(nrm > 1e-8 * nrm_start) {
+        return false;
+    }
+    let inv = 1.0 / nrm;
+    for (dst, x) in v[col * n..(col + 1) * n].iter_mut().zip(w.iter()) {
+        *dst = x * inv;
+    }
+    true
+}
+
+/// Early exit when the Krylov space became invariant before the basis was full: Rayleigh–Ritz on the
+/// `size` vectors built so far (they span an invariant subspace, so the Ritz pairs are exact).
+#[allow(clippy::too_many_arguments)]
+fn finish_small<O: ShiftInvertOperator + ?Sized>(
+    _op: &O,
+    v: &[f64],
+    h: &[f64],
+    n: usize,
+    m: usize,
+    size: usize,
+    nev: usize,
+    restarts: usize,
+    applications: usize,
+    progress: &Progress,
+) -> Result<LanczosOutput> {
+    if size < nev {
+        return Err(NumericalError::Diverged {
+            stage: "eigensolver",
+            message: format!("invariant subspace of dimension {size} < k = {nev}"),
+        }
+        .into());
+    }
+    let mut hs = vec![0.0; size * size];
+    for c in 0..size {
+        hs[c * size..(c + 1) * size].copy_from_slice(&h[c * m..c * m + size]);
+    }
+    let (vals, vecs) = symmetric_eigen(&hs, size)?;
+    let mut y = vec![0.0; size * nev];
+    let mut theta = Vec::with_capacity(nev);
+    for i in 0..nev {
+        let c = size - 1 - i;
+        theta.push(vals[c]);
+        y[i * size..(i + 1) * size].copy_from_slice(&vecs[c * size..(c + 1) * size]);
+    }
+    let mut x = vec![0.0; n * nev];
+    matmul(
+        MatMut::from_column_major_slice_mut(&mut x, n, nev),
+        Accum::Replace,
+        MatRef::from_column_major_slice(&v[..n * size], n, size),
+        MatRef::from_column_major_slice(&y, size, nev),
+        1.0,
+        gemm_par(),
+    );
+    progress.report("eigensolver", 1.0)?;
+    Ok(LanczosOutput {
+        theta,
+        vectors: x,
+        residual_estimates: vec![0.0; nev],
+        restarts,
+        operator_applications: applications,
+        krylov_dim: m,
+    })
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Sparse driver.
+
+/// `S - sigma M` on the union of both patterns (full symmetric storage).
+fn shifted_matrix(s: &CscMatrix<f64>, m: &CscMatrix<f64>, sigma: f64) -> Result<CscMatrix<f64>> {
+    let n = s.nrows();
+    let mut coo = CooMatrix::new(n, n);
+    for (r, c, x) in s.triplet_iter() {
+        coo.push(r, c, *x);
+    }
+    for (r, c, x) in m.triplet_iter() {
+        coo.push(r, c, -sigma * *x);
+    }
+    Ok(CscMatrix::from(&coo))
+}
+
+struct CholeskyOperator<'a> {
+    mass: &'a CscMatrix<f64>,
+    chol: crate::operators::factorization::SparseCholesky,
+}
+
+impl ShiftInvertOperator for CholeskyOperator<'_> {
+    fn dim(&self) -> usize {
+        self.mass.nrows()
+    }
+    fn mass_mul(&self, x: &[f64], y: &mut [f64]) {
+        csc_mul(self.mass, x, y);
+    }
+    fn shifted_solve_in_place(&self, x: &mut [f64]) -> Result<()> {
+        self.chol.solve_in_place(x);
+        Ok(())
+    }
+}
+
+/// The `k` smallest eigenpairs of `S phi = lambda M phi` (`S` symmetric PSD, `M` SPD, both `n x n`, full
+/// symmetric storage), by shift-invert thick-restart Lanczos on a sparse Cholesky factor of `S - sigma M`.
+///
+/// See [`smallest_eigenpairs_with_progress`]; this variant reports no progress.
+///
+/// # Errors
+/// As [`smallest_eigenpairs_with_progress`].
+pub fn smallest_eigenpairs(s: &CscMatrix<f64>, m: &CscMatrix<f64>, opts: &EigenOptions) -> Result<EigenPairs> {
+    smallest_eigenpairs_with_progress(s, m, opts, &Progress::none())
+}
+
+/// The `k` smallest eigenpairs of `S phi = lambda M phi`, reporting stage `"eigensolver"` to `progress`.
+///
+/// Eigenvalues are ascending (Rayleigh quotients `phi^T S phi` of the `M`-normalised Ritz vectors),
+/// eigenvectors `M`-orthonormal, column-major `n x k`; each eigenvector's sign is fixed so that its entry
+/// of largest magnitude is positive. Memory: about `n (m + 1 + k)` doubles plus the Cholesky factor, with
+/// `m` the Krylov size (`max(2k + 20, k + 40)` by default): for `n = 100 000`, `k = 300` that is ~0.7 GB.
+///
+/// # Errors
+/// [`Error::InvalidOption`] when `S` and `M` are not square of the same size, `k == 0` or `k >= n`, the
+/// shift is not negative and finite, or the Krylov size is too small; [`NumericalError::NotPositiveDefinite`]
+/// when `M` has no positive total or `S - sigma M` cannot be factored; [`NumericalError::NotConverged`] when
+/// the iteration exceeds `max_restarts`; [`Error::Cancelled`] from `progress`.
+pub fn smallest_eigenpairs_with_progress(
+    s: &CscMatrix<f64>,
+    m: &CscMatrix<f64>,
+    opts: &EigenOptions,
+    progress: &Progress,
+) -> Result<EigenPairs> {
+    let n = s.nrows();
+    if s.ncols() != n || m.nrows() != n || m.ncols() != n {
+        return Err(Error::InvalidOption {
+            name: "matrices",
+            message: format!(
+                "S is {} x {}, M is {} x {}; both must be n x n",
+                s.nrows(),
+                s.ncols(),
+                m.nrows(),
+                m.ncols()
+            ),
+        });
+    }
+    if opts.k == 0 || opts.k >= n {
+        return Err(Error::InvalidOption {
+            name: "k",
+            message: format!("k = {} eigenpairs requested, must be in 1..{n} (fewer than the {n} vertices)", opts.k),
+        });
+    }
+    let area: f64 = m.values().iter().sum();
+    if !(area.is_finite() && area > 0.0) {
+        return Err(NumericalError::NotPositiveDefinite { context: format!("mass matrix total {area}") }.into());
+    }
+    let sigma = opts.shift.unwrap_or(-DEFAULT_SHIFT_REL * 4.0 * std::f64::consts::PI / area);
+    if !(sigma.is_finite() && sigma < 0.0) {
+        return Err(Error::InvalidOption { name: "shift", message: format!("{sigma} (must be negative and finite)") });
+    }
+    let k_mat = shifted_matrix(s, m, sigma)?;
+    let chol = crate::operators::factorization::SparseCholesky::new(&k_mat)?;
+    let op = CholeskyOperator { mass: m, chol };
+    let lopts = LanczosOptions {
+        nev: opts.k,
+        krylov_dim: opts.krylov_dim,
+        tolerance: opts.tolerance,
+        max_restarts: opts.max_restarts,
+        seed: opts.seed,
+    };
+    let out = lanczos_shift_invert(&op, &lopts, progress)?;
+    finalize_pairs(s, m, sigma, out)
+}
+
+/// Rayleigh quotients, true residuals, ascending order and sign convention.
+fn finalize_pairs(s: &CscMatrix<f64>, m: &CscMatrix<f64>, sigma: f64, out: LanczosOutput) -> Result<EigenPairs> {
+    let n = s.nrows();
+    let k = out.theta.len();
+    let mut sx = vec![0.0; n];
+    let mut mx = vec![0.0; n];
+    let mut lambdas = Vec::with_capacity(k);
+    let mut residuals = Vec::with_capacity(k);
+    for i in 0..k {
+        let x = &out.vectors[i * n..(i + 1) * n];
+        csc_mul(s, x, &mut sx);
+        csc_mul(m, x, &mut mx);
+        let lam = dot(x, &sx) / dot(x, &mx);
+        let mut r2 = 0.0;
+        for (a, b) in sx.iter().zip(&mx) {
+            let r = a - lam * b;
+            r2 += r * r;
+        }
+        let res = r2.sqrt() / ((lam.abs() + sigma.abs()) * dot(&mx, &mx).sqrt());
+        lambdas.push(lam);
+        residuals.push(res);
+    }
+    let mut order: Vec<usize> = (0..k).collect();
+    order.sort_by(|&a, &b| lambdas[a].total_cmp(&lambdas[b]));
+    let mut vectors = vec![0.0; n * k];
+    for (dst, &src) in order.iter().enumerate() {
+        let col = &mut vectors[dst * n..(dst + 1) * n];
+        col.copy_from_slice(&out.vectors[src * n..(src + 1) * n]);
+        let big = col.iter().copied().fold(0.0f64, |acc, x| if x.abs() > acc.abs() { x } else { acc });
+        if big < 0.0 {
+            col.iter_mut().for_each(|x| *x = -*x);
+        }
+    }
+    Ok(EigenPairs {
+        values: order.iter().map(|&i| lambdas[i]).collect(),
+        vectors,
+        n,
+        residuals: order.iter().map(|&i| residuals[i]).collect(),
+        shift: sigma,
+        restarts: out.restarts,
+        operator_applications: out.operator_applications,
+        krylov_dim: out.krylov_dim,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dense_eigen_reconstructs() {
+        let n = 37;
+        let mut rng = SplitMix64(7);
+        let mut a = vec![0.0; n * n];
+        for c in 0..n {
+            for r in 0..=c {
+                let x = rng.next_signed();
+                a[c * n + r] = x;
+                a[r * n + c] = x;
+            }
+        }
+        let (vals, vecs) = symmetric_eigen(&a, n).unwrap();
+        for w in vals.windows(2) {
+            assert!(w[0] <= w[1]);
+        }
+        // A v = lambda v and orthonormality, to 1e-12.
+        for i in 0..n {
+            let vi = &vecs[i * n..(i + 1) * n];
+            for r in 0..n {
+                let av: f64 = (0..n).map(|c| a[c * n + r] * vi[c]).sum();
+                assert!((av - vals[i] * vi[r]).abs() < 1e-12, "residual");
+            }
+            for j in 0..n {
+                let d = dot(vi, &vecs[j * n..(j + 1) * n]);
+                assert!((d - if i == j { 1.0 } else { 0.0 }).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn dense_eigen_degenerate_and_tiny() {
+        // Identity (all reflectors trivial) and 1x1, 2x2.
+        let n = 5;
+        let mut a = vec![0.0; n * n];
+        for i in 0..n {
+            a[i * n + i] = 2.0;
+        }
+        let (vals, _) = symmetric_eigen(&a, n).unwrap();
+        assert!(vals.iter().all(|v| (v - 2.0).abs() < 1e-14));
+        let (vals, _) = symmetric_eigen(&[3.0], 1).unwrap();
+        assert_eq!(vals, vec![3.0]);
+        let (vals, _) = symmetric_eigen(&[2.0, 1.0, 1.0, 2.0], 2).unwrap();
+        assert!((vals[0] - 1.0).abs() < 1e-14 && (vals[1] - 3.0).abs() < 1e-14);
+        assert!(symmetric_eigen(&[1.0, f64::NAN, f64::NAN, 1.0], 2).is_err());
+    }
+}
