@@ -22,6 +22,7 @@ pub mod math;
 pub mod mesh;
 pub mod nearest_point;
 pub mod operators;
+pub mod pipeline;
 pub mod optical_flow;
 pub mod progress;
 pub mod sphere;

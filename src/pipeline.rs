@@ -1,0 +1,397 @@
+//! The whole matching pipeline behind one entry point: [`run`].
+//!
+//! Stages: validate -> sphere map (both meshes) -> HKS (both) -> SO(3) rotation candidates -> Horn-Schunck
+//! registration per candidate (the one with the smallest final signal residual is kept) -> forward and
+//! backward maps by nearest point on the registered spheres. Progress is reported through [`Progress`] as
+//! `(stage, fraction)`; cancelling returns [`Error::Cancelled`]. The result depends only on the inputs and
+//! the options: there is no hidden randomness and no dependence on thread scheduling.
+
+use serde::{Deserialize, Serialize};
+
+use crate::align::{self, AlignOptions, RotationCandidate};
+use crate::clock::StageTimer;
+use crate::hks::{HksOptions, HksSolver};
+use crate::math::{Mat3, Real, Vec3};
+use crate::mesh::validate;
+use crate::nearest_point::{MeshLocator, SurfacePoint};
+use crate::optical_flow::{self, GridKind, RegistrationOptions};
+use crate::sphere::{sphere_map, SphereDiagnostics, SphereMapOptions};
+use crate::{Error, Progress, Result, TriMesh};
+
+/// Which grid the optical flow runs on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Grid {
+    /// Cube map of extended faces (the seed paper's method; default).
+    #[default]
+    Cube,
+    /// Equirectangular grid (the base method, kept for comparison).
+    Equirect,
+}
+
+/// Where the Horn-Schunck iterations run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum FlowDevice {
+    /// GPU when an adapter exists, else CPU.
+    #[default]
+    Auto,
+    /// GPU only (error when there is none).
+    Gpu,
+    /// CPU reference kernel.
+    Cpu,
+}
+
+/// User-facing options of a match. Every field has a default; JSON keys are the field names, and unknown
+/// keys are an error (so a typo never silently falls back to a default).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MatchOptions {
+    /// Registration grid. Default `cube`.
+    pub grid: Grid,
+    /// Flow device. Default `auto` (the CPU kernel where no GPU path is available).
+    pub flow: FlowDevice,
+    /// Image size per registration level, coarse to fine, pixels per side. Default `[16, 32, 64, 128]`.
+    pub levels: Vec<usize>,
+    /// Horn-Schunck smoothness alpha (normalised signal units per pixel). Default 0.5.
+    pub alpha: f32,
+    /// Flow solves per level (each followed by advection and re-sampling). Default 6.
+    pub solves_per_level: usize,
+    /// Eigenpairs for the heat kernel signature. Default 200.
+    pub hks_eigenpairs: usize,
+    /// HKS times on the unit-area shape (dimensionless). Default `[1, 0.5, 0.25, 0.125, 0.0625, 0.01]`.
+    pub hks_times: Vec<f64>,
+    /// Number of the coarsest HKS times used for the rotational alignment. Default 3.
+    pub align_channels: usize,
+    /// Spherical-harmonic bandwidth of the rotational alignment. Default 64.
+    pub bandwidth: usize,
+    /// Most rotation candidates registered (best kept). Default 4.
+    pub max_candidates: usize,
+}
+
+impl Default for MatchOptions {
+    fn default() -> Self {
+        let reg = RegistrationOptions::default();
+        let hks = HksOptions::default();
+        let al = AlignOptions::default();
+        Self {
+            grid: Grid::Cube,
+            flow: FlowDevice::Auto,
+            levels: reg.levels,
+            alpha: reg.alpha[0],
+            solves_per_level: reg.solves_per_level,
+            hks_eigenpairs: hks.k,
+            hks_times: hks.times,
+            align_channels: 3,
+            bandwidth: al.bandwidth,
+            max_candidates: al.max_candidates,
+        }
+    }
+}
+
+impl MatchOptions {
+    /// Parses options from JSON (`{}` gives the defaults).
+    ///
+    /// # Errors
+    /// [`Error::InvalidOption`] for malformed JSON, unknown keys or bad values.
+    pub fn from_json(json: &str) -> Result<Self> {
+        let json = if json.trim().is_empty() { "{}" } else { json };
+        let o: MatchOptions =
+            serde_json::from_str(json).map_err(|e| Error::InvalidOption { name: "options", message: e.to_string() })?;
+        o.check()?;
+        Ok(o)
+    }
+
+    /// Checks value ranges.
+    ///
+    /// # Errors
+    /// [`Error::InvalidOption`] naming the first bad option.
+    pub fn check(&self) -> Result<()> {
+        let bad = |name, message: String| Err(Error::InvalidOption { name, message });
+        if self.levels.is_empty() || self.levels.iter().any(|&n| !(4..=1024).contains(&n)) {
+            return bad("levels", "need at least one level, each 4..=1024 pixels".into());
+        }
+        if !(self.alpha.is_finite() && self.alpha > 0.0) {
+            return bad("alpha", format!("must be positive, got {}", self.alpha));
+        }
+        if self.solves_per_level == 0 || self.solves_per_level > 100 {
+            return bad("solves_per_level", "must be 1..=100".into());
+        }
+        if self.hks_eigenpairs < 2 || self.hks_eigenpairs > 2000 {
+            return bad("hks_eigenpairs", "must be 2..=2000".into());
+        }
+        if self.hks_times.is_empty() || self.hks_times.iter().any(|t| !(t.is_finite() && *t > 0.0)) {
+            return bad("hks_times", "need at least one positive time".into());
+        }
+        if self.align_channels == 0 {
+            return bad("align_channels", "must be at least 1".into());
+        }
+        if self.max_candidates == 0 {
+            return bad("max_candidates", "must be at least 1".into());
+        }
+        Ok(())
+    }
+
+    fn registration_options(&self) -> RegistrationOptions {
+        RegistrationOptions {
+            grid: match self.grid {
+                Grid::Cube => GridKind::Cube,
+                Grid::Equirect => GridKind::Equirect,
+            },
+            levels: self.levels.clone(),
+            alpha: vec![self.alpha],
+            solves_per_level: self.solves_per_level,
+            ..RegistrationOptions::default()
+        }
+    }
+}
+
+/// One registered rotation candidate.
+#[derive(Debug, Clone, Serialize)]
+pub struct CandidateReport {
+    /// The candidate from the alignment.
+    #[serde(flatten)]
+    pub candidate: RotationCandidate,
+    /// Rotation angle of the candidate in degrees.
+    pub angle_degrees: f64,
+    /// Mean squared normalised signal difference after registration (smaller is better).
+    pub residual: f64,
+    /// Inverted triangles of the registered source and target spheres.
+    pub inverted: (usize, usize),
+}
+
+/// How close the maps are to a bijection.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Bijectivity {
+    /// Fraction of target vertices that are the nearest vertex of some source vertex.
+    pub target_vertices_hit: f64,
+    /// Fraction of source vertices that are the nearest vertex of some target vertex.
+    pub source_vertices_hit: f64,
+    /// Mean round-trip error source -> target -> source by nearest vertices, Euclidean on the source, in units
+    /// of sqrt(source area).
+    pub round_trip_mean: f64,
+    /// Largest round-trip error, same units.
+    pub round_trip_max: f64,
+}
+
+/// Everything a run measured and decided, for reports (`report.json`, the page).
+#[derive(Debug, Clone, Serialize)]
+pub struct MatchReport {
+    /// The options used.
+    pub options: MatchOptions,
+    /// Vertex and face counts of source and target.
+    pub sizes: [(usize, usize); 2],
+    /// Wall-clock seconds per stage, in order.
+    pub stage_seconds: Vec<(String, f64)>,
+    /// Sphere-map diagnostics of source and target.
+    pub sphere: [SphereDiagnostics; 2],
+    /// Every registered candidate, in alignment order (best correlation first).
+    pub candidates: Vec<CandidateReport>,
+    /// Index into `candidates` of the one kept.
+    pub chosen: usize,
+    /// The kept rotation (row-major), mapping the source sphere onto the target sphere.
+    pub rotation: [[f64; 3]; 3],
+    /// Map quality figures.
+    pub bijectivity: Bijectivity,
+    /// Where the flow ran: "cpu" or "gpu".
+    pub flow_device: String,
+}
+
+/// The result of [`run`]: dense maps both ways.
+#[derive(Debug, Clone)]
+pub struct MatchResult {
+    /// For each source vertex (#Vs), its corresponding point on the target (target face + barycentric).
+    pub forward: Vec<SurfacePoint>,
+    /// For each source vertex, the nearest target vertex on the registered spheres.
+    pub forward_vertices: Vec<usize>,
+    /// For each target vertex (#Vt), its point on the source.
+    pub backward: Vec<SurfacePoint>,
+    /// For each target vertex, the nearest source vertex.
+    pub backward_vertices: Vec<usize>,
+    /// Registered source sphere (#Vs unit vectors).
+    pub source_sphere: Vec<Vec3>,
+    /// Registered target sphere (#Vt unit vectors).
+    pub target_sphere: Vec<Vec3>,
+    /// Unregistered sphere-map positions of the source (#Vs), used for the border-vertex figures.
+    pub source_sphere_initial: Vec<Vec3>,
+    /// What happened.
+    pub report: MatchReport,
+}
+
+/// Prepares per-vertex registration channels from HKS eigenpairs: for each time `t`,
+/// `log(sum_{i>=1} exp(-lambda_i t) phi_i(x)^2)` (the constant `lambda_0` term, which dominates at coarse
+/// times on a unit-area shape, is left out so that the channel keeps its shape information).
+fn hks_channels(solver: &HksSolver, times: &[f64]) -> Vec<Vec<f64>> {
+    let pairs = solver.eigenpairs();
+    let n = solver.vertex_count();
+    times
+        .iter()
+        .map(|&t| {
+            let mut h = vec![0.0; n];
+            for i in 1..pairs.len() {
+                let w = (-(pairs.values[i] - pairs.values[1]) * t).exp();
+                if w < 1e-30 {
+                    break;
+                }
+                for (hv, p) in h.iter_mut().zip(pairs.vector(i)) {
+                    *hv += w * p * p;
+                }
+            }
+            // log of a positive sum; the common factor exp(-lambda_1 t) only shifts it (channels are
+            // normalised downstream).
+            let floor = h.iter().cloned().fold(0.0, Real::max) * 1e-12 + 1e-300;
+            h.iter().map(|v| (v + floor).ln()).collect()
+        })
+        .collect()
+}
+
+fn rotate(positions: &[Vec3], r: Mat3) -> Vec<Vec3> {
+    positions.iter().map(|p| (r * *p).normalize()).collect()
+}
+
+fn nearest_maps(from: &[Vec3], onto: &MeshLocator) -> (Vec<SurfacePoint>, Vec<usize>) {
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        from.par_iter().map(|p| (onto.nearest_point(*p), onto.nearest_vertex(*p))).unzip()
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        from.iter().map(|p| (onto.nearest_point(*p), onto.nearest_vertex(*p))).unzip()
+    }
+}
+
+fn bijectivity(source: &TriMesh, forward_vertices: &[usize], backward_vertices: &[usize], nt: usize) -> Bijectivity {
+    let ns = source.vertex_count();
+    let mut hit_t = vec![false; nt];
+    forward_vertices.iter().for_each(|&t| hit_t[t] = true);
+    let mut hit_s = vec![false; ns];
+    backward_vertices.iter().for_each(|&s| hit_s[s] = true);
+    let scale = 1.0 / source.area().sqrt();
+    let (mut sum, mut max) = (0.0, 0.0f64);
+    for (v, &t) in forward_vertices.iter().enumerate() {
+        let back = backward_vertices[t];
+        let e = (source.positions[v] - source.positions[back]).length() * scale;
+        sum += e;
+        max = max.max(e);
+    }
+    Bijectivity {
+        target_vertices_hit: hit_t.iter().filter(|h| **h).count() as f64 / nt as f64,
+        source_vertices_hit: hit_s.iter().filter(|h| **h).count() as f64 / ns as f64,
+        round_trip_mean: sum / ns as f64,
+        round_trip_max: max,
+    }
+}
+
+fn rows(m: Mat3) -> [[f64; 3]; 3] {
+    std::array::from_fn(|i| std::array::from_fn(|k| m.col(k)[i]))
+}
+
+/// Runs the whole pipeline from two meshes to dense maps.
+///
+/// `source`, `target`: closed genus-zero manifold meshes (any units, any size; each is normalised internally).
+///
+/// # Errors
+/// The validation error of either mesh (prefixed by which), numerical failures, [`Error::Cancelled`] when
+/// `progress` cancels, [`Error::InvalidOption`] for bad options or `flow: gpu` where no GPU path exists.
+pub fn run(source: &TriMesh, target: &TriMesh, options: &MatchOptions, progress: &Progress) -> Result<MatchResult> {
+    options.check()?;
+    if options.flow == FlowDevice::Gpu {
+        return Err(Error::Gpu("this build has no GPU flow path; use flow: auto or cpu".into()));
+    }
+    validate(source)?;
+    validate(target)?;
+    let mut timer = StageTimer::start();
+
+    let sphere_opts = SphereMapOptions::default();
+    let src_sphere = sphere_map(source, &sphere_opts, progress)?;
+    timer.mark("sphere map (source)");
+    let tgt_sphere = sphere_map(target, &sphere_opts, progress)?;
+    timer.mark("sphere map (target)");
+
+    let hks_opts = HksOptions { k: options.hks_eigenpairs, times: options.hks_times.clone(), ..HksOptions::default() };
+    let src_hks = HksSolver::new(source, &hks_opts, progress)?;
+    let src_channels = hks_channels(&src_hks, &options.hks_times);
+    drop(src_hks);
+    timer.mark("hks (source)");
+    let tgt_hks = HksSolver::new(target, &hks_opts, progress)?;
+    let tgt_channels = hks_channels(&tgt_hks, &options.hks_times);
+    drop(tgt_hks);
+    timer.mark("hks (target)");
+
+    let na = options.align_channels.min(src_channels.len());
+    let src_align: Vec<&[f64]> = src_channels[..na].iter().map(|c| c.as_slice()).collect();
+    let tgt_align: Vec<&[f64]> = tgt_channels[..na].iter().map(|c| c.as_slice()).collect();
+    let align_opts =
+        AlignOptions { bandwidth: options.bandwidth, max_candidates: options.max_candidates, ..AlignOptions::default() };
+    let candidates = align::rotation_candidates_multi(
+        &src_sphere.positions,
+        &source.faces,
+        &src_align,
+        &tgt_sphere.positions,
+        &target.faces,
+        &tgt_align,
+        &align_opts,
+        progress,
+    )?;
+    timer.mark("rotational alignment");
+
+    let reg_opts = options.registration_options();
+    let mut reports = Vec::with_capacity(candidates.len());
+    let mut best: Option<(usize, optical_flow::Registration)> = None;
+    for (ci, cand) in candidates.iter().enumerate() {
+        let rotated = rotate(&src_sphere.positions, cand.rotation);
+        let reg = optical_flow::register(
+            &rotated,
+            &source.faces,
+            &src_channels,
+            &tgt_sphere.positions,
+            &target.faces,
+            &tgt_channels,
+            &reg_opts,
+            progress,
+        )?;
+        reports.push(CandidateReport {
+            candidate: *cand,
+            angle_degrees: align::axis_angle(cand.rotation).1.to_degrees(),
+            residual: reg.residual,
+            inverted: (reg.src_inverted, reg.tgt_inverted),
+        });
+        if best.as_ref().is_none_or(|(_, b)| reg.residual < b.residual) {
+            best = Some((ci, reg));
+        }
+    }
+    timer.mark("registration");
+    let (chosen, reg) = best.ok_or_else(|| Error::InvalidOption { name: "max_candidates", message: "no rotation candidate".into() })?;
+
+    progress.report("maps", 0.0)?;
+    let tgt_locator = MeshLocator::try_new(&reg.tgt_positions, &target.faces)?;
+    let (forward, forward_vertices) = nearest_maps(&reg.src_positions, &tgt_locator);
+    progress.report("maps", 0.5)?;
+    let src_locator = MeshLocator::try_new(&reg.src_positions, &source.faces)?;
+    let (backward, backward_vertices) = nearest_maps(&reg.tgt_positions, &src_locator);
+    progress.report("maps", 1.0)?;
+    timer.mark("maps");
+
+    let report = MatchReport {
+        options: options.clone(),
+        sizes: [(source.vertex_count(), source.face_count()), (target.vertex_count(), target.face_count())],
+        stage_seconds: timer.stages,
+        sphere: [src_sphere.diagnostics.clone(), tgt_sphere.diagnostics.clone()],
+        chosen,
+        rotation: rows(candidates[chosen].rotation),
+        candidates: reports,
+        bijectivity: bijectivity(source, &forward_vertices, &backward_vertices, target.vertex_count()),
+        flow_device: "cpu".into(),
+    };
+    Ok(MatchResult {
+        forward,
+        forward_vertices,
+        backward,
+        backward_vertices,
+        source_sphere: reg.src_positions,
+        target_sphere: reg.tgt_positions,
+        source_sphere_initial: src_sphere.positions,
+        report,
+    })
+}
