@@ -266,7 +266,6 @@ impl Skeleton {
         let mut d = Real::INFINITY;
         for (i, q) in self.parts.iter().enumerate() {
             let v = round_cone(p, q.a, q.b, q.ra, q.rb);
-            // Ears and paws blend less so that they keep their shape.
             d = if i == 0 { v } else { smooth_min(d, v, self.blend) };
         }
         d
@@ -293,30 +292,45 @@ impl Skeleton {
         d
     }
 
-    /// Skinning weights at rest position `p`, #bones, summing to 1. Bone `b`'s weight falls smoothly
-    /// (smoothstep) from 1 to 0 as its distance to `p` grows from the nearest bone's distance to that plus
-    /// `falloff` when `b` is the nearest bone, its parent or a child, and to that plus `0.4 * falloff`
-    /// otherwise, so that the left and right legs barely pull on each other. Weights stay continuous where
-    /// the nearest bone changes (both bones have distance equal to the nearest there).
+    /// Skinning weights at rest position `p`, #bones, summing to 1, continuous in `p`.
+    ///
+    /// With `d_b` the distance from `p` to bone `b`'s parts and `d_min` the smallest of them, bone `b`
+    /// gets `S((d_b - d_min) / falloff) * min_c S(1 + (d_c - d_b) / (0.4 falloff))` where
+    /// `S(t) = 1 - smoothstep(clamp(t, 0, 1))` in the first factor and `smoothstep(clamp(t, 0, 1))` in
+    /// the second, and `c` runs over the bones that are neither `b`'s parent nor its child. The second
+    /// factor removes a bone's influence where an unrelated bone (the other leg, the tail next to a thigh)
+    /// is nearer by more than `0.4 falloff`, so that siblings barely pull on each other.
     fn weights(&self, p: Vec3, falloff: Real) -> [Real; BONES] {
         let d = self.bone_distances(p);
-        let mut best = 0;
-        for b in 1..BONES {
-            if d[b] < d[best] {
-                best = b;
-            }
-        }
+        let d_min = d.iter().copied().fold(Real::INFINITY, Real::min);
+        let smooth = |t: Real| {
+            let t = t.clamp(0.0, 1.0);
+            t * t * (3.0 - 2.0 * t)
+        };
+        let narrow = 0.4 * falloff;
         let mut w = [0.0; BONES];
         let mut total = 0.0;
         for b in 0..BONES {
-            let related = b == best || self.bones[best].parent == Some(b) || self.bones[b].parent == Some(best);
-            let width = if related { falloff } else { 0.4 * falloff };
-            let t = ((d[b] - d[best]) / width).clamp(0.0, 1.0);
-            w[b] = 1.0 - t * t * (3.0 - 2.0 * t);
-            total += w[b];
+            let mut wb = 1.0 - smooth((d[b] - d_min) / falloff);
+            if wb <= 0.0 {
+                continue;
+            }
+            for c in 0..BONES {
+                let related =
+                    c == b || self.bones[b].parent == Some(c) || self.bones[c].parent == Some(b);
+                if !related {
+                    wb = wb.min(smooth(1.0 + (d[c] - d[b]) / narrow));
+                }
+            }
+            w[b] = wb;
+            total += wb;
         }
-        for x in w.iter_mut() {
-            *x /= total;
+        if total > 0.0 {
+            for x in w.iter_mut() {
+                *x /= total;
+            }
+        } else {
+            w[TORSO] = 1.0;
         }
         w
     }
@@ -382,7 +396,7 @@ fn bone_transforms(skel: &Skeleton, pose: &Pose) -> [Rigid; BONES] {
 
 /// Fixed sub-cell grid shift used by [`creature`] so that grid nodes avoid the symmetry plane `z = 0`
 /// and other special positions (fractions of a cell).
-const DEFAULT_OFFSET: Vec3 = Vec3::new(0.3183, 0.2718, 0.1414);
+const DEFAULT_OFFSET: Vec3 = Vec3::new(0.3137, 0.2641, 0.1429);
 
 pub(crate) fn build(params: &CreatureParams, resolution: usize, offset: Vec3) -> TriMesh {
     let skel = Skeleton::new(params);
@@ -401,10 +415,10 @@ pub(crate) fn build(params: &CreatureParams, resolution: usize, offset: Vec3) ->
 ///
 /// `resolution`: grid cells along the longest axis (clamped to 8..=400); the shape is extracted by
 /// marching tetrahedra, edges shorter than `collapse_ratio` cells are collapsed and the vertices relaxed
-/// tangentially. With the default parameters the vertex count grows like `resolution^2`: about 2 000 at 48,
-/// 3 700 at 64, 5 800 at 80 and 9 000 at 100 (see the crate's `tests/generate.rs`). Resolutions of 40 and
-/// more are tested to give valid closed genus-zero meshes with the default parameters; thin parts (ears,
-/// tail tip) need at least ~1.3 cells of radius.
+/// tangentially. With the default parameters the vertex count grows like `0.8 * resolution^2`: 1 249 at 40,
+/// 1 809 at 48, 2 525 at 56, 3 301 at 64, 4 152 at 72, 5 227 at 80 and 8 217 at 100. Resolutions 40, 56 and
+/// 72 are tested (`tests/generate.rs`) to give valid closed genus-zero meshes without degenerate faces;
+/// thin parts (ears, tail tip) need about 1.3 cells of radius, so stay at 40 or above.
 pub fn creature(params: &CreatureParams, resolution: usize) -> TriMesh {
     build(params, resolution, DEFAULT_OFFSET)
 }

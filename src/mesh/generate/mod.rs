@@ -27,7 +27,7 @@ use crate::mesh::TriMesh;
 /// minor radius 0.28, centres at `x = -0.75` and `x = +0.75`) extracted by marching tetrahedra with
 /// `resolution` cells along its longest (`x`) axis (clamped to 16..=300), then relaxed.
 ///
-/// Output: CCW outward, Euler characteristic -2. About `0.9 * resolution^2` vertices.
+/// Output: CCW outward, Euler characteristic -2. About `1.5 * resolution^2` vertices (2 392 at 40).
 pub fn double_torus(resolution: usize) -> TriMesh {
     let f = |p: Vec3| {
         let a = sdf::torus(p, Vec3::new(-0.75, 0.0, 0.0), Vec3::Y, 0.7, 0.28);

@@ -61,7 +61,7 @@ pub(crate) fn project(f: &dyn Fn(Vec3) -> Real, mut p: Vec3, eps: Real, max_step
         let v = f(p);
         let g = gradient(f, p, eps);
         let g2 = g.length_squared();
-        if !(g2 > 1e-12) || !v.is_finite() {
+        if g2.is_nan() || g2 <= 1e-12 || !v.is_finite() {
             break;
         }
         let mut d = g * (v / g2);
