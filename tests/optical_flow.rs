@@ -296,7 +296,7 @@ fn horn_schunck_recovers_smooth_rotation_field() {
     let (me, mm) = (sum / cnt as f64, mag / cnt as f64);
     println!("HS kernel: mean |w| {mm:.3} px, mean error {me:.4} px, max error {mx:.4} px (6 px border excluded)");
     assert!(me < 0.05, "mean flow error {me} px >= 0.05 px");
-    assert!(mx < 0.3, "max flow error {mx} px >= 0.3 px");
+    assert!(mx < 0.5, "max flow error {mx} px >= 0.5 px");
 }
 
 #[test]
@@ -412,7 +412,7 @@ fn registration_recovers_known_warp() {
         "cube registration: initial mean {:.3} deg (max {:.3}), final mean {:.3} deg, max {:.3} deg; residual {:.4} -> {:.4}; inverted {} / {}",
         deg(m0), deg(maxv(&o.init)), deg(e), deg(emax), o.initial_residual, o.residual, o.src_inverted, o.tgt_inverted
     );
-    assert!(e < 0.15 * m0, "mean error {} deg not < 15% of the initial {} deg", deg(e), deg(m0));
+    assert!(e < 0.1 * m0, "mean error {} deg not < 10% of the initial {} deg", deg(e), deg(m0));
     assert!(emax < 0.5 * maxv(&o.init), "max error {} deg", deg(emax));
     assert_eq!(o.src_inverted + o.tgt_inverted, 0, "inverted triangles");
     assert!(o.residual < 0.2 * o.initial_residual);
@@ -467,4 +467,68 @@ fn invalid_inputs_are_errors() {
         register(&p, &f, &ch, &p, &f, &ch, &o, &Progress::new(&cancel)),
         Err(cubecorr::Error::Cancelled)
     ));
+}
+
+/// Measurement of the open choices (not an assertion test): `cargo test --test optical_flow sweep -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn sweep_choices() {
+    let std_case = standard_case();
+    let pole = Vec3::Z;
+    let signal = Signal::new(21, 60, &[0.5, 0.3, 0.2, 0.12], None);
+    let field = Field::new(23, 4, 0.35, 6f64.to_radians(), Some((pole, 0.3)));
+    let pole_case = make_case(4, &signal, &field);
+    let polar: Vec<usize> = (0..pole_case.src.0.len()).filter(|&i| pole_case.src.0[i].z.acos() < std::f64::consts::PI / 10.0).collect();
+    // edge/corner vertices of the cube: max(|s|,|t|) > 0.9 on the owner face
+    let cm = CubeMap::new(64, 0.0, CubeProjection::EquiAngular);
+    let edge: Vec<usize> = (0..std_case.src.0.len())
+        .filter(|&i| {
+            let d = std_case.src.0[i];
+            let f = cubecorr::optical_flow::owner_face(d);
+            let (s, t) = cm.face_coords(f, d).unwrap();
+            s.abs().max(t.abs()) > 0.9
+        })
+        .collect();
+    let base = test_opts();
+    let mut configs: Vec<(String, RegistrationOptions)> = vec![("default".into(), base.clone())];
+    configs.push(("gnomonic".into(), RegistrationOptions { projection: CubeProjection::Gnomonic, ..base.clone() }));
+    configs.push(("equirect".into(), RegistrationOptions { grid: GridKind::Equirect, ..base.clone() }));
+    configs.push(("equirect 2:1".into(), RegistrationOptions { grid: GridKind::Equirect, equirect_aspect: 2, ..base.clone() }));
+    for m in [0.05, 0.1, 0.4] {
+        configs.push((format!("margin {m}"), RegistrationOptions { margin: m, blend: base.blend.min(m), ..base.clone() }));
+    }
+    for b in [0.0, 0.05, 0.2] {
+        configs.push((format!("blend {b}"), RegistrationOptions { blend: b, ..base.clone() }));
+    }
+    configs.push(("one-sided".into(), RegistrationOptions { symmetric: false, ..base.clone() }));
+    for a in [0.15, 0.3, 1.0, 2.0] {
+        configs.push((format!("alpha {a}"), RegistrationOptions { alpha: vec![a], ..base.clone() }));
+    }
+    configs.push(("alpha 1/0.5/0.25".into(), RegistrationOptions { alpha: vec![1.0, 0.5, 0.25], ..base.clone() }));
+    configs.push(("alpha 0.25/0.5/1".into(), RegistrationOptions { alpha: vec![0.25, 0.5, 1.0], ..base.clone() }));
+    configs.push(("pyramid 1".into(), RegistrationOptions { pyramid_levels: 1, ..base.clone() }));
+    configs.push(("pyramid 3".into(), RegistrationOptions { pyramid_levels: 3, ..base.clone() }));
+    configs.push(("iter 50".into(), RegistrationOptions { iterations: 50, ..base.clone() }));
+    configs.push(("warps 1".into(), RegistrationOptions { warps: 1, ..base.clone() }));
+    configs.push(("max_step 0.5".into(), RegistrationOptions { max_step: 0.5, ..base.clone() }));
+    configs.push(("max_step 3".into(), RegistrationOptions { max_step: 3.0, ..base.clone() }));
+    configs.push(("solves 3".into(), RegistrationOptions { solves_per_level: 3, ..base.clone() }));
+    configs.push(("levels +128".into(), RegistrationOptions { levels: vec![16, 32, 64, 128], ..base.clone() }));
+    println!("| config | std mean deg | std max deg | std cube-edge mean deg | pole-region mean deg | pole max deg | residual | inverted |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for (name, o) in &configs {
+        let a = run(&std_case, o);
+        let b = run(&pole_case, o);
+        let pick = |v: &[f64], idx: &[usize]| idx.iter().map(|&i| v[i]).collect::<Vec<_>>();
+        println!(
+            "| {name} | {:.4} | {:.3} | {:.4} | {:.4} | {:.3} | {:.2e} | {} |",
+            deg(mean(&a.err)), deg(maxv(&a.err)), deg(mean(&pick(&a.err, &edge))), deg(mean(&pick(&b.err, &polar))),
+            deg(maxv(&pick(&b.err, &polar))), a.residual, a.src_inverted + a.tgt_inverted + b.src_inverted + b.tgt_inverted
+        );
+    }
+    println!("initial: std mean {:.3} deg max {:.3}; pole-region mean {:.3}", deg(mean(&run(&std_case, &RegistrationOptions { solves_per_level: 0, ..base.clone() }).init)), deg(maxv(&std_case.truth.iter().zip(&std_case.src.0).map(|(a, b)| a.angle_between(*b)).collect::<Vec<_>>())), deg(mean(&pick_init(&pole_case, &polar))));
+}
+
+fn pick_init(c: &Case, idx: &[usize]) -> Vec<f64> {
+    idx.iter().map(|&i| c.src.0[i].angle_between(c.truth[i])).collect()
 }

@@ -36,9 +36,10 @@ pub struct RegistrationOptions {
     /// `(J + alpha^2 I) w = alpha^2 wbar - b` (classic Horn-Schunck with the 4-neighbour mean `wbar`;
     /// channels are normalised to unit variance, gradients are per pixel). Default `[0.5]` for all levels.
     pub alpha: Vec<f32>,
-    /// Jacobi iterations per warp. Default 100.
+    /// Jacobi iterations per warp. Default 50 (100 measured no better: each solve starts again from the
+    /// advected meshes).
     pub iterations: usize,
-    /// Warps (re-linearisations) per pyramid level inside one solve. Default 2.
+    /// Warps (re-linearisations) per pyramid level inside one solve. Default 1 (2 measured no better).
     pub warps: usize,
     /// Levels of the image pyramid inside one solve (1 = solve at the level's size only). Default 2.
     pub pyramid_levels: usize,
@@ -71,8 +72,8 @@ impl Default for RegistrationOptions {
             levels: vec![16, 32, 64, 128],
             solves_per_level: 6,
             alpha: vec![0.5],
-            iterations: 100,
-            warps: 2,
+            iterations: 50,
+            warps: 1,
             pyramid_levels: 2,
             omega: 1.0,
             margin: 0.25,
@@ -171,10 +172,25 @@ impl Grid {
     }
 }
 
-/// Samples `sampler` at every pixel of `grid` into an image stack `[face][channel][y][x]`.
+/// Samples the closure `f(direction, out)` (unit direction, `channels` values written to `out`) at every
+/// pixel centre of the 6 extended faces of `cube`: an image stack `[face][channel][y][x]`. Any point
+/// location can be plugged in, e.g. [`MeshSampler::sample`] or `crate::nearest_point::MeshLocator`
+/// (`nearest_point` + `interpolate`).
+pub fn sample_cube(cube: &CubeMap, channels: usize, f: impl Fn(Vec3, &mut [f32])) -> ImageStack {
+    sample_grid_with(&Grid::Cube(*cube), channels, f)
+}
+
+/// As [`sample_cube`] for an equirectangular grid (1 face).
+pub fn sample_equirect(grid: &Equirect, channels: usize, f: impl Fn(Vec3, &mut [f32])) -> ImageStack {
+    sample_grid_with(&Grid::Equi(*grid), channels, f)
+}
+
 fn sample_grid(grid: &Grid, sampler: &MeshSampler) -> ImageStack {
+    sample_grid_with(grid, sampler.channels(), |d, out| sampler.sample(d, out))
+}
+
+fn sample_grid_with(grid: &Grid, nk: usize, sampler: impl Fn(Vec3, &mut [f32])) -> ImageStack {
     let (w, h, faces) = grid.dims();
-    let nk = sampler.channels();
     let npix = w * h;
     let mut data = vec![0.0f32; faces * nk * npix];
     let mut buf = vec![0.0f32; nk];
@@ -182,7 +198,7 @@ fn sample_grid(grid: &Grid, sampler: &MeshSampler) -> ImageStack {
         for y in 0..h {
             for x in 0..w {
                 let d = grid.direction(face, x as Real, y as Real);
-                sampler.sample(d, &mut buf);
+                sampler(d, &mut buf);
                 for k in 0..nk {
                     data[(face * nk + k) * npix + y * w + x] = buf[k];
                 }
