@@ -17,6 +17,7 @@ pub mod align;
 pub mod clock;
 pub mod error;
 pub mod eval;
+pub mod evaluate;
 pub mod hks;
 pub mod math;
 pub mod mesh;

@@ -212,7 +212,8 @@ pub struct MatchResult {
     pub source_sphere: Vec<Vec3>,
     /// Registered target sphere (#Vt unit vectors).
     pub target_sphere: Vec<Vec3>,
-    /// Unregistered sphere-map positions of the source (#Vs), used for the border-vertex figures.
+    /// Source sphere-map positions (#Vs) after the chosen rotation and before the flow, in the frame of the
+    /// registration grid: the border-vertex figures are taken on these.
     pub source_sphere_initial: Vec<Vec3>,
     /// What happened.
     pub report: MatchReport,
@@ -221,7 +222,7 @@ pub struct MatchResult {
 /// Prepares per-vertex registration channels from HKS eigenpairs: for each time `t`,
 /// `log(sum_{i>=1} exp(-lambda_i t) phi_i(x)^2)` (the constant `lambda_0` term, which dominates at coarse
 /// times on a unit-area shape, is left out so that the channel keeps its shape information).
-fn hks_channels(solver: &HksSolver, times: &[f64]) -> Vec<Vec<f64>> {
+pub fn hks_channels(solver: &HksSolver, times: &[f64]) -> Vec<Vec<f64>> {
     let pairs = solver.eigenpairs();
     let n = solver.vertex_count();
     times
@@ -287,48 +288,93 @@ fn rows(m: Mat3) -> [[f64; 3]; 3] {
     std::array::from_fn(|i| std::array::from_fn(|k| m.col(k)[i]))
 }
 
-/// Runs the whole pipeline from two meshes to dense maps.
+/// One mesh made ready for matching: validated, mapped to the sphere, with its HKS channels. Preparing a
+/// template once and matching it against many shapes saves its sphere map and eigensolve.
+#[derive(Debug, Clone)]
+pub struct PreparedShape {
+    /// The mesh.
+    pub mesh: TriMesh,
+    /// Sphere-map positions (#V unit vectors).
+    pub sphere: Vec<Vec3>,
+    /// Sphere-map diagnostics.
+    pub sphere_diagnostics: SphereDiagnostics,
+    /// Registration channels ([`hks_channels`]), one per HKS time, each #V.
+    pub channels: Vec<Vec<f64>>,
+    /// Seconds spent: (sphere map, HKS).
+    pub seconds: (f64, f64),
+}
+
+/// Validates `mesh`, maps it to the sphere and computes its HKS channels with `options`.
+///
+/// # Errors
+/// The validation error, numerical failures, [`Error::Cancelled`].
+pub fn prepare(mesh: &TriMesh, options: &MatchOptions, progress: &Progress) -> Result<PreparedShape> {
+    options.check()?;
+    validate(mesh)?;
+    let mut timer = StageTimer::start();
+    let sphere = sphere_map(mesh, &SphereMapOptions::default(), progress)?;
+    timer.mark("sphere");
+    let hks_opts = HksOptions { k: options.hks_eigenpairs, times: options.hks_times.clone(), ..HksOptions::default() };
+    let solver = HksSolver::new(mesh, &hks_opts, progress)?;
+    let channels = hks_channels(&solver, &options.hks_times);
+    timer.mark("hks");
+    Ok(PreparedShape {
+        mesh: mesh.clone(),
+        sphere: sphere.positions,
+        sphere_diagnostics: sphere.diagnostics,
+        channels,
+        seconds: (timer.stages[0].1, timer.stages[1].1),
+    })
+}
+
+/// Runs the whole pipeline from two meshes to dense maps: [`prepare`] both, then [`match_prepared`].
 ///
 /// `source`, `target`: closed genus-zero manifold meshes (any units, any size; each is normalised internally).
 ///
 /// # Errors
-/// The validation error of either mesh (prefixed by which), numerical failures, [`Error::Cancelled`] when
-/// `progress` cancels, [`Error::InvalidOption`] for bad options or `flow: gpu` where no GPU path exists.
+/// The validation error of either mesh, numerical failures, [`Error::Cancelled`] when `progress` cancels,
+/// [`Error::InvalidOption`] for bad options, [`Error::Gpu`] for `flow: gpu` where no GPU path exists.
 pub fn run(source: &TriMesh, target: &TriMesh, options: &MatchOptions, progress: &Progress) -> Result<MatchResult> {
-    options.check()?;
+    check_device(options)?;
+    let src = prepare(source, options, progress)?;
+    let tgt = prepare(target, options, progress)?;
+    match_prepared(&src, &tgt, options, progress)
+}
+
+fn check_device(options: &MatchOptions) -> Result<()> {
     if options.flow == FlowDevice::Gpu {
         return Err(Error::Gpu("this build has no GPU flow path; use flow: auto or cpu".into()));
     }
-    validate(source)?;
-    validate(target)?;
+    Ok(())
+}
+
+/// Matches two prepared shapes: rotation candidates, registration of each, maps from the best.
+///
+/// # Errors
+/// Numerical failures, [`Error::Cancelled`], [`Error::InvalidOption`] for bad options or prepared shapes
+/// whose channel counts differ.
+pub fn match_prepared(src: &PreparedShape, tgt: &PreparedShape, options: &MatchOptions, progress: &Progress) -> Result<MatchResult> {
+    options.check()?;
+    check_device(options)?;
+    let (source, target) = (&src.mesh, &tgt.mesh);
     let mut timer = StageTimer::start();
+    let mut stage_seconds = vec![
+        ("sphere map (source)".to_string(), src.seconds.0),
+        ("hks (source)".to_string(), src.seconds.1),
+        ("sphere map (target)".to_string(), tgt.seconds.0),
+        ("hks (target)".to_string(), tgt.seconds.1),
+    ];
 
-    let sphere_opts = SphereMapOptions::default();
-    let src_sphere = sphere_map(source, &sphere_opts, progress)?;
-    timer.mark("sphere map (source)");
-    let tgt_sphere = sphere_map(target, &sphere_opts, progress)?;
-    timer.mark("sphere map (target)");
-
-    let hks_opts = HksOptions { k: options.hks_eigenpairs, times: options.hks_times.clone(), ..HksOptions::default() };
-    let src_hks = HksSolver::new(source, &hks_opts, progress)?;
-    let src_channels = hks_channels(&src_hks, &options.hks_times);
-    drop(src_hks);
-    timer.mark("hks (source)");
-    let tgt_hks = HksSolver::new(target, &hks_opts, progress)?;
-    let tgt_channels = hks_channels(&tgt_hks, &options.hks_times);
-    drop(tgt_hks);
-    timer.mark("hks (target)");
-
-    let na = options.align_channels.min(src_channels.len());
-    let src_align: Vec<&[f64]> = src_channels[..na].iter().map(|c| c.as_slice()).collect();
-    let tgt_align: Vec<&[f64]> = tgt_channels[..na].iter().map(|c| c.as_slice()).collect();
+    let na = options.align_channels.min(src.channels.len());
+    let src_align: Vec<&[f64]> = src.channels[..na].iter().map(|c| c.as_slice()).collect();
+    let tgt_align: Vec<&[f64]> = tgt.channels[..na].iter().map(|c| c.as_slice()).collect();
     let align_opts =
         AlignOptions { bandwidth: options.bandwidth, max_candidates: options.max_candidates, ..AlignOptions::default() };
     let candidates = align::rotation_candidates_multi(
-        &src_sphere.positions,
+        &src.sphere,
         &source.faces,
         &src_align,
-        &tgt_sphere.positions,
+        &tgt.sphere,
         &target.faces,
         &tgt_align,
         &align_opts,
@@ -340,14 +386,14 @@ pub fn run(source: &TriMesh, target: &TriMesh, options: &MatchOptions, progress:
     let mut reports = Vec::with_capacity(candidates.len());
     let mut best: Option<(usize, optical_flow::Registration)> = None;
     for (ci, cand) in candidates.iter().enumerate() {
-        let rotated = rotate(&src_sphere.positions, cand.rotation);
+        let rotated = rotate(&src.sphere, cand.rotation);
         let reg = optical_flow::register(
             &rotated,
             &source.faces,
-            &src_channels,
-            &tgt_sphere.positions,
+            &src.channels,
+            &tgt.sphere,
             &target.faces,
-            &tgt_channels,
+            &tgt.channels,
             &reg_opts,
             progress,
         )?;
@@ -362,7 +408,8 @@ pub fn run(source: &TriMesh, target: &TriMesh, options: &MatchOptions, progress:
         }
     }
     timer.mark("registration");
-    let (chosen, reg) = best.ok_or_else(|| Error::InvalidOption { name: "max_candidates", message: "no rotation candidate".into() })?;
+    let (chosen, reg) =
+        best.ok_or_else(|| Error::InvalidOption { name: "max_candidates", message: "no rotation candidate".into() })?;
 
     progress.report("maps", 0.0)?;
     let tgt_locator = MeshLocator::try_new(&reg.tgt_positions, &target.faces)?;
@@ -372,12 +419,13 @@ pub fn run(source: &TriMesh, target: &TriMesh, options: &MatchOptions, progress:
     let (backward, backward_vertices) = nearest_maps(&reg.tgt_positions, &src_locator);
     progress.report("maps", 1.0)?;
     timer.mark("maps");
+    stage_seconds.extend(timer.stages);
 
     let report = MatchReport {
         options: options.clone(),
         sizes: [(source.vertex_count(), source.face_count()), (target.vertex_count(), target.face_count())],
-        stage_seconds: timer.stages,
-        sphere: [src_sphere.diagnostics.clone(), tgt_sphere.diagnostics.clone()],
+        stage_seconds,
+        sphere: [src.sphere_diagnostics.clone(), tgt.sphere_diagnostics.clone()],
         chosen,
         rotation: rows(candidates[chosen].rotation),
         candidates: reports,
@@ -391,7 +439,7 @@ pub fn run(source: &TriMesh, target: &TriMesh, options: &MatchOptions, progress:
         backward_vertices,
         source_sphere: reg.src_positions,
         target_sphere: reg.tgt_positions,
-        source_sphere_initial: src_sphere.positions,
+        source_sphere_initial: rotate(&src.sphere, candidates[chosen].rotation),
         report,
     })
 }

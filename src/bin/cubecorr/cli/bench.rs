@@ -1,0 +1,268 @@
+//! `cubecorr bench`: matches and evaluates the pairs of the shared data sets, for the cube map and for the
+//! equirectangular grid, and writes a table of error and time per pair and per category (CSV and Markdown).
+//!
+//! Sumner: all ordered pairs of poses 01-09 per animal (72 per animal; identity ground truth). TOSCA-5k:
+//! `test_pairs.txt` (ground truth from `corres/NAME.vts`); pairs with a mesh that is not a closed genus-zero
+//! manifold (victoria10) are reported as skipped with the reason.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use cubecorr::eval::{GroundTruth, HeatGeodesics, HeatOptions};
+use cubecorr::evaluate::evaluate_forward_with;
+use cubecorr::mesh::io::read_vts;
+use cubecorr::pipeline::{match_prepared, prepare, Grid, MatchOptions, PreparedShape};
+use cubecorr::{Progress, Result, TriMesh};
+
+use super::common::{load, Stopwatch};
+use super::eval_cmd::border_flags;
+
+/// Arguments of `bench`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Data directory (with sumner/ and tosca5k/).
+    #[arg(long, default_value = "../shared/data")]
+    data: PathBuf,
+    /// Which sets: sumner, tosca or all.
+    #[arg(long, default_value = "all")]
+    set: String,
+    /// At most this many pairs per category (0 = all).
+    #[arg(long, default_value_t = 0)]
+    limit: usize,
+    /// Grids: cube, equirect or both.
+    #[arg(long, default_value = "both")]
+    grid: String,
+    /// Only pairs whose names contain this (e.g. `cat-01`).
+    #[arg(long)]
+    filter: Option<String>,
+    /// Output directory for results.csv and results.md.
+    #[arg(short, long, default_value = "out/bench")]
+    output: PathBuf,
+    /// Further match options as JSON.
+    #[arg(long)]
+    options: Option<String>,
+}
+
+struct Pair {
+    category: String,
+    source: PathBuf,
+    target: PathBuf,
+    truth: GroundTruthSpec,
+}
+
+enum GroundTruthSpec {
+    Identity,
+    Vts(PathBuf, PathBuf),
+}
+
+fn name_of(p: &Path) -> String {
+    p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
+}
+
+fn pairs(args: &Args) -> Result<Vec<Pair>> {
+    let mut out = Vec::new();
+    let want = |s: &str| args.set == "all" || args.set == s;
+    if want("sumner") {
+        for animal in ["cat", "lion"] {
+            let mut n = 0;
+            for a in 1..=9 {
+                for b in 1..=9 {
+                    if a == b {
+                        continue;
+                    }
+                    let dir = args.data.join("sumner");
+                    let p = Pair {
+                        category: format!("sumner-{animal}"),
+                        source: dir.join(format!("{animal}-{a:02}.obj")),
+                        target: dir.join(format!("{animal}-{b:02}.obj")),
+                        truth: GroundTruthSpec::Identity,
+                    };
+                    if keep(args, &p) && (args.limit == 0 || n < args.limit) && p.source.exists() {
+                        out.push(p);
+                        n += 1;
+                    }
+                }
+            }
+        }
+    }
+    if want("tosca") {
+        let dir = args.data.join("tosca5k");
+        let list = std::fs::read_to_string(dir.join("test_pairs.txt")).unwrap_or_default();
+        let mut per_class: BTreeMap<String, usize> = BTreeMap::new();
+        for line in list.lines() {
+            let f: Vec<&str> = line.split_whitespace().collect();
+            if f.len() != 2 {
+                continue;
+            }
+            let class: String = f[0].trim_end_matches(|c: char| c.is_ascii_digit()).to_string();
+            let p = Pair {
+                category: format!("tosca-{class}"),
+                source: dir.join(format!("{}.off", f[0])),
+                target: dir.join(format!("{}.off", f[1])),
+                truth: GroundTruthSpec::Vts(dir.join("corres").join(format!("{}.vts", f[0])), dir.join("corres").join(format!("{}.vts", f[1]))),
+            };
+            let n = per_class.entry(class).or_insert(0);
+            if keep(args, &p) && (args.limit == 0 || *n < args.limit) {
+                out.push(p);
+                *n += 1;
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn keep(args: &Args, p: &Pair) -> bool {
+    match &args.filter {
+        Some(f) => format!("{}:{}", name_of(&p.source), name_of(&p.target)).contains(f.as_str()),
+        None => true,
+    }
+}
+
+#[derive(Default, Clone)]
+struct Row {
+    category: String,
+    source: String,
+    target: String,
+    grid: &'static str,
+    status: String,
+    mean: f64,
+    median: f64,
+    p95: f64,
+    p99: f64,
+    border_mean: f64,
+    border_count: usize,
+    cqc_05: f64,
+    seconds: f64,
+}
+
+pub fn run(args: Args) -> Result<i32> {
+    let grids: Vec<(Grid, &'static str)> = match args.grid.as_str() {
+        "cube" => vec![(Grid::Cube, "cube")],
+        "equirect" => vec![(Grid::Equirect, "equirect")],
+        _ => vec![(Grid::Cube, "cube"), (Grid::Equirect, "equirect")],
+    };
+    let base = cubecorr::pipeline::MatchOptions::from_json(args.options.as_deref().unwrap_or("{}"))?;
+    let list = pairs(&args)?;
+    eprintln!("bench: {} pairs x {} grids", list.len(), grids.len());
+    let mut prepared: BTreeMap<PathBuf, std::result::Result<PreparedShape, String>> = BTreeMap::new();
+    let mut geodesics: BTreeMap<PathBuf, HeatGeodesics> = BTreeMap::new();
+    let mut rows = Vec::new();
+    std::fs::create_dir_all(&args.output)?;
+    for (pi, pair) in list.iter().enumerate() {
+        for p in [&pair.source, &pair.target] {
+            if !prepared.contains_key(p) {
+                let r = load(p).and_then(|l| prepare(&l.mesh, &base, &Progress::none())).map_err(|e| e.to_string());
+                prepared.insert(p.clone(), r);
+            }
+        }
+        for (grid, gname) in &grids {
+            let mut row = Row {
+                category: pair.category.clone(),
+                source: name_of(&pair.source),
+                target: name_of(&pair.target),
+                grid: gname,
+                ..Row::default()
+            };
+            match run_pair(pair, *grid, &base, &prepared, &mut geodesics) {
+                Ok(r) => row = Row { category: row.category, source: row.source, target: row.target, grid: gname, ..r },
+                Err(e) => row.status = format!("skipped: {e}"),
+            }
+            eprintln!(
+                "[{}/{}] {} {} -> {} ({}): {}",
+                pi + 1,
+                list.len(),
+                row.category,
+                row.source,
+                row.target,
+                gname,
+                if row.status.is_empty() { format!("mean {:.4} p95 {:.4} border {:.4} in {:.2} s", row.mean, row.p95, row.border_mean, row.seconds) } else { row.status.clone() }
+            );
+            rows.push(row);
+        }
+        write_tables(&args.output, &rows)?;
+    }
+    write_tables(&args.output, &rows)?;
+    println!("{}", std::fs::read_to_string(args.output.join("results.md"))?);
+    Ok(0)
+}
+
+fn run_pair(
+    pair: &Pair,
+    grid: Grid,
+    base: &MatchOptions,
+    prepared: &BTreeMap<PathBuf, std::result::Result<PreparedShape, String>>,
+    geodesics: &mut BTreeMap<PathBuf, HeatGeodesics>,
+) -> std::result::Result<Row, String> {
+    let src = prepared[&pair.source].as_ref().map_err(|e| format!("{}: {e}", pair.source.display()))?;
+    let tgt = prepared[&pair.target].as_ref().map_err(|e| format!("{}: {e}", pair.target.display()))?;
+    let opts = MatchOptions { grid, ..base.clone() };
+    let mut clock = Stopwatch::start();
+    let result = match_prepared(src, tgt, &opts, &Progress::none()).map_err(|e| e.to_string())?;
+    let seconds = clock.lap() + src.seconds.0 + src.seconds.1 + tgt.seconds.0 + tgt.seconds.1;
+    let truth = match &pair.truth {
+        GroundTruthSpec::Identity => GroundTruth::Identity,
+        GroundTruthSpec::Vts(a, b) => {
+            let rd = |p: &PathBuf| std::fs::read(p).map_err(|e| format!("{}: {e}", p.display())).and_then(|b| read_vts(&b).map_err(|e| e.to_string()));
+            GroundTruth::Pairs { src: rd(a)?, tgt: rd(b)? }
+        }
+    };
+    let target_mesh: &TriMesh = &tgt.mesh;
+    if !geodesics.contains_key(&pair.target) {
+        let g = HeatGeodesics::new(target_mesh, &HeatOptions::default()).map_err(|e| e.to_string())?;
+        geodesics.insert(pair.target.clone(), g);
+    }
+    let e = evaluate_forward_with(target_mesh, &geodesics[&pair.target], &result.forward, &border_flags(&result.source_sphere_initial), &truth, &Progress::none())
+        .map_err(|e| e.to_string())?;
+    Ok(Row {
+        status: String::new(),
+        mean: e.all.mean,
+        median: e.all.median,
+        p95: e.all.p95,
+        p99: e.all.p99,
+        border_mean: e.border.mean,
+        border_count: e.border.count,
+        cqc_05: e.all.cqc_05,
+        seconds,
+        ..Row::default()
+    })
+}
+
+fn write_tables(dir: &Path, rows: &[Row]) -> Result<()> {
+    let mut csv = String::from("category,source,target,grid,status,mean,median,p95,p99,border_mean,border_count,cqc_05,seconds\n");
+    for r in rows {
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.4},{:.3}",
+            r.category, r.source, r.target, r.grid, if r.status.is_empty() { "ok" } else { &r.status }, r.mean, r.median, r.p95, r.p99, r.border_mean, r.border_count, r.cqc_05, r.seconds
+        );
+    }
+    std::fs::write(dir.join("results.csv"), csv)?;
+    let mut md = String::from("| category | grid | pairs | mean NGE | median | p95 | p99 (max over pairs) | border mean | CQC@0.05 | s/pair | skipped |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
+    let mut groups: BTreeMap<(String, &str), Vec<&Row>> = BTreeMap::new();
+    for r in rows {
+        groups.entry((r.category.clone(), r.grid)).or_default().push(r);
+    }
+    for ((cat, grid), rs) in &groups {
+        let ok: Vec<&&Row> = rs.iter().filter(|r| r.status.is_empty()).collect();
+        let n = ok.len().max(1) as f64;
+        let avg = |f: fn(&Row) -> f64| ok.iter().map(|r| f(r)).sum::<f64>() / n;
+        let p99max = ok.iter().map(|r| r.p99).fold(0.0, f64::max);
+        let _ = writeln!(
+            md,
+            "| {cat} | {grid} | {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.3} | {:.2} | {} |",
+            ok.len(),
+            avg(|r| r.mean),
+            avg(|r| r.median),
+            avg(|r| r.p95),
+            p99max,
+            avg(|r| r.border_mean),
+            avg(|r| r.cqc_05),
+            avg(|r| r.seconds),
+            rs.len() - ok.len()
+        );
+    }
+    md.push_str("\nPer pair: see results.csv. NGE = geodesic error on the target / sqrt(target area), heat-method geodesics.\n");
+    std::fs::write(dir.join("results.md"), md)?;
+    Ok(())
+}

@@ -1,0 +1,136 @@
+//! `cubecorr eval SRC TGT DIR [--gt identity | --gt A.vts:B.vts] [--json]`.
+
+use std::path::{Path, PathBuf};
+
+use cubecorr::eval::{border_vertices, cqc_csv, cqc_svg, ErrorSummary, GroundTruth, SEED_BORDER_MARGIN};
+use cubecorr::evaluate::{evaluate_forward, Evaluation};
+use cubecorr::math::Vec3;
+use cubecorr::mesh::io::read_vts;
+use cubecorr::nearest_point::SurfacePoint;
+use cubecorr::{Error, Progress, Result};
+
+use super::common::{load, print_json, to_json};
+
+/// Arguments of `eval`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Source mesh of the match.
+    source: PathBuf,
+    /// Target mesh of the match.
+    target: PathBuf,
+    /// Directory written by `cubecorr match`.
+    dir: PathBuf,
+    /// Ground truth: `identity` (vertex i = vertex i) or `A.vts:B.vts` (TOSCA correspondence files).
+    #[arg(long, default_value = "identity")]
+    gt: String,
+    /// Print JSON on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_err(file: &Path, line: usize, message: &str) -> Error {
+    Error::Parse { format: "match output", line: Some(line), message: format!("{}: {message}", file.display()) }
+}
+
+/// Reads `forward.txt`: one `face w0 w1 w2` line per source vertex.
+pub fn read_points(path: &Path) -> Result<Vec<SurfacePoint>> {
+    let text = std::fs::read_to_string(path)?;
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let f: Vec<&str> = line.split_whitespace().collect();
+        if f.len() != 4 {
+            return Err(parse_err(path, i + 1, "expected `face w0 w1 w2`"));
+        }
+        let face = f[0].parse().map_err(|_| parse_err(path, i + 1, "bad face index"))?;
+        let mut bary = [0.0; 3];
+        for k in 0..3 {
+            bary[k] = f[k + 1].parse().map_err(|_| parse_err(path, i + 1, "bad weight"))?;
+        }
+        out.push(SurfacePoint { face, bary });
+    }
+    Ok(out)
+}
+
+/// Reads `source_sphere.txt`: one `x y z` line per source vertex.
+pub fn read_sphere(path: &Path) -> Result<Vec<Vec3>> {
+    let text = std::fs::read_to_string(path)?;
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let v: Vec<f64> = line.split_whitespace().filter_map(|x| x.parse().ok()).collect();
+        if v.len() != 3 {
+            return Err(parse_err(path, i + 1, "expected `x y z`"));
+        }
+        out.push(Vec3::new(v[0], v[1], v[2]));
+    }
+    Ok(out)
+}
+
+/// Parses `--gt`.
+pub fn ground_truth(spec: &str) -> Result<GroundTruth> {
+    if spec == "identity" {
+        return Ok(GroundTruth::Identity);
+    }
+    let (a, b) = spec.split_once(':').ok_or_else(|| Error::InvalidOption {
+        name: "--gt",
+        message: format!("expected `identity` or `A.vts:B.vts`, got `{spec}`"),
+    })?;
+    let src = read_vts(&std::fs::read(a)?)?;
+    let tgt = read_vts(&std::fs::read(b)?)?;
+    if src.len() != tgt.len() {
+        return Err(Error::InvalidOption { name: "--gt", message: format!("{a} has {} entries, {b} has {}", src.len(), tgt.len()) });
+    }
+    Ok(GroundTruth::Pairs { src, tgt })
+}
+
+/// Border flags (#Vs) from the rotated source sphere.
+pub fn border_flags(sphere: &[Vec3]) -> Vec<bool> {
+    let mut flags = vec![false; sphere.len()];
+    for v in border_vertices(sphere, SEED_BORDER_MARGIN) {
+        flags[v] = true;
+    }
+    flags
+}
+
+/// Prints one summary line.
+pub fn summary_line(label: &str, s: &ErrorSummary) -> String {
+    format!(
+        "{label:<7} n={:<6} mean {:.4}  median {:.4}  p95 {:.4}  p99 {:.4}  max {:.4}  CQC@0.025 {:.3} @0.05 {:.3} @0.10 {:.3}  area {:.4}",
+        s.count, s.mean, s.median, s.p95, s.p99, s.max, s.cqc_025, s.cqc_05, s.cqc_10, s.cqc_area
+    )
+}
+
+/// Writes cqc.csv and cqc.svg for an evaluation into `dir`.
+pub fn write_cqc(dir: &Path, e: &Evaluation) -> Result<()> {
+    std::fs::write(dir.join("cqc.csv"), cqc_csv(&e.cqc_all))?;
+    std::fs::write(dir.join("cqc_border.csv"), cqc_csv(&e.cqc_border))?;
+    std::fs::write(dir.join("cqc.svg"), cqc_svg(&[("all vertices", &e.cqc_all), ("border vertices", &e.cqc_border)]))?;
+    Ok(())
+}
+
+pub fn run(args: Args) -> Result<i32> {
+    let src = load(&args.source)?.mesh;
+    let tgt = load(&args.target)?.mesh;
+    let forward = read_points(&args.dir.join("forward.txt"))?;
+    if forward.len() != src.vertex_count() {
+        return Err(Error::InvalidOption {
+            name: "DIR",
+            message: format!("forward.txt has {} lines but the source has {} vertices", forward.len(), src.vertex_count()),
+        });
+    }
+    if let Some((v, p)) = forward.iter().enumerate().find(|(_, p)| p.face >= tgt.face_count()) {
+        return Err(Error::InvalidOption { name: "DIR", message: format!("forward.txt line {}: face {} out of range", v + 1, p.face) });
+    }
+    let sphere = read_sphere(&args.dir.join("source_sphere.txt"))?;
+    let truth = ground_truth(&args.gt)?;
+    let e = evaluate_forward(&tgt, &forward, &border_flags(&sphere), &truth, &Progress::none())?;
+    write_cqc(&args.dir, &e)?;
+    if args.json {
+        print_json(&to_json(&e));
+    } else {
+        println!("{}", summary_line("all", &e.all));
+        println!("{}", summary_line("border", &e.border));
+        println!("geodesics: {}", e.geodesics);
+        println!("wrote {}/cqc.csv, cqc_border.csv, cqc.svg", args.dir.display());
+    }
+    Ok(0)
+}

@@ -1,0 +1,147 @@
+//! `cubecorr match SRC TGT -o DIR [--grid cube|equirect] [--json]`.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use cubecorr::nearest_point::SurfacePoint;
+use cubecorr::pipeline::{run as run_pipeline, Grid, MatchOptions, MatchResult};
+use cubecorr::{Error, Progress, Result};
+
+use super::common::{load, print_json, to_json, ProgressBar, Stopwatch};
+
+/// Arguments of `match`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Source mesh (file or `sample:NAME`).
+    source: PathBuf,
+    /// Target mesh (file or `sample:NAME`).
+    target: PathBuf,
+    /// Output directory (created).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Registration grid.
+    #[arg(long, value_enum, default_value_t = GridArg::Cube)]
+    grid: GridArg,
+    /// Further options as JSON (keys of `MatchOptions`, e.g. '{"alpha":0.4,"levels":[16,32,64]}').
+    #[arg(long)]
+    options: Option<String>,
+    /// Print the report as JSON on stdout.
+    #[arg(long)]
+    json: bool,
+    /// No progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+/// `--grid` values.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GridArg {
+    /// Cube map (default).
+    Cube,
+    /// Equirectangular grid (base method).
+    Equirect,
+}
+
+impl From<GridArg> for Grid {
+    fn from(g: GridArg) -> Grid {
+        match g {
+            GridArg::Cube => Grid::Cube,
+            GridArg::Equirect => Grid::Equirect,
+        }
+    }
+}
+
+/// Builds match options from `--options` JSON and `--grid`.
+pub fn options(json: Option<&str>, grid: GridArg) -> Result<MatchOptions> {
+    let mut o = MatchOptions::from_json(json.unwrap_or("{}"))?;
+    o.grid = grid.into();
+    Ok(o)
+}
+
+fn write_points(path: &Path, points: &[SurfacePoint]) -> Result<()> {
+    let mut s = String::with_capacity(points.len() * 40);
+    for p in points {
+        let _ = writeln!(s, "{} {:.17} {:.17} {:.17}", p.face, p.bary[0], p.bary[1], p.bary[2]);
+    }
+    Ok(std::fs::write(path, s)?)
+}
+
+fn write_indices(path: &Path, v: &[usize]) -> Result<()> {
+    let mut s = String::with_capacity(v.len() * 7);
+    for i in v {
+        let _ = writeln!(s, "{i}");
+    }
+    Ok(std::fs::write(path, s)?)
+}
+
+/// Writes the files of a match into `dir`: forward.txt, forward_vertices.txt, backward.txt,
+/// backward_vertices.txt, source_sphere.txt (rotated sphere map before the flow, for border figures) and
+/// report.json.
+pub fn write_result(dir: &Path, result: &MatchResult, extra: serde_json::Value) -> Result<()> {
+    std::fs::create_dir_all(dir)?;
+    write_points(&dir.join("forward.txt"), &result.forward)?;
+    write_indices(&dir.join("forward_vertices.txt"), &result.forward_vertices)?;
+    write_points(&dir.join("backward.txt"), &result.backward)?;
+    write_indices(&dir.join("backward_vertices.txt"), &result.backward_vertices)?;
+    let mut s = String::new();
+    for p in &result.source_sphere_initial {
+        let _ = writeln!(s, "{:.17} {:.17} {:.17}", p.x, p.y, p.z);
+    }
+    std::fs::write(dir.join("source_sphere.txt"), s)?;
+    let mut report = to_json(&result.report);
+    if let (Some(obj), serde_json::Value::Object(extra)) = (report.as_object_mut(), extra) {
+        obj.extend(extra);
+    }
+    std::fs::write(dir.join("report.json"), serde_json::to_string_pretty(&report).map_err(|e| Error::Io(e.to_string()))?)?;
+    Ok(())
+}
+
+pub fn run(args: Args) -> Result<i32> {
+    let mut clock = Stopwatch::start();
+    let opts = options(args.options.as_deref(), args.grid)?;
+    let src = load(&args.source)?.mesh;
+    let tgt = load(&args.target)?.mesh;
+    let read_s = clock.lap();
+    let bar = ProgressBar::new(args.quiet || args.json);
+    let cb = |stage: &str, f: f64| bar.update(stage, f);
+    let result = run_pipeline(&src, &tgt, &opts, &Progress::new(&cb));
+    bar.finish();
+    let result = result?;
+    let total_s = clock.lap();
+    let extra = serde_json::json!({
+        "source": args.source.display().to_string(),
+        "target": args.target.display().to_string(),
+        "read_seconds": read_s,
+        "total_seconds": total_s,
+    });
+    write_result(&args.output, &result, extra)?;
+    let r = &result.report;
+    if args.json {
+        print_json(&to_json(r));
+    } else {
+        println!("source {} ({} vertices) -> target {} ({} vertices)", args.source.display(), src.vertex_count(), args.target.display(), tgt.vertex_count());
+        for (i, c) in r.candidates.iter().enumerate() {
+            println!(
+                "candidate {i}: correlation {:.4}, angle {:6.2} deg, residual {:.4}{}",
+                c.candidate.correlation,
+                c.angle_degrees,
+                c.residual,
+                if i == r.chosen { "  <- chosen" } else { "" }
+            );
+        }
+        let b = &r.bijectivity;
+        println!(
+            "bijectivity: {:.1}% of target vertices hit, {:.1}% of source vertices hit, round trip mean {:.4} max {:.4}",
+            100.0 * b.target_vertices_hit,
+            100.0 * b.source_vertices_hit,
+            b.round_trip_mean,
+            b.round_trip_max
+        );
+        for (s, t) in &r.stage_seconds {
+            println!("time {s:<22} {t:.3} s");
+        }
+        println!("time total                  {total_s:.3} s (flow on {})", r.flow_device);
+        println!("wrote {}", args.output.display());
+    }
+    Ok(0)
+}

@@ -1,0 +1,77 @@
+//! Evaluation of a whole match against a ground truth: NGE over all matched vertices and over the seed's
+//! border vertices, with CQC curves. Used by the CLI (`eval`, `bench`), the wasm API and the benchmarks.
+
+use serde::Serialize;
+
+use crate::eval::{
+    cqc_curve, evaluate_point_map, summarize, ErrorSummary, GroundTruth, HeatGeodesics, HeatOptions, CQC_MAX_R,
+};
+use crate::nearest_point::SurfacePoint;
+use crate::{Progress, Result, TriMesh};
+
+/// Number of samples of the CQC curves in an [`Evaluation`] (r = 0, 0.005, ..., 0.25).
+pub const CQC_SAMPLES: usize = 51;
+
+/// Errors of a forward map.
+#[derive(Debug, Clone, Serialize)]
+pub struct Evaluation {
+    /// Summary over every source vertex with a ground truth.
+    pub all: ErrorSummary,
+    /// Summary over the border vertices among them (seed paper: 10% margins of theta/phi on the sphere).
+    pub border: ErrorSummary,
+    /// NGE per source vertex (#Vs), `NaN` where there is no ground truth.
+    #[serde(skip)]
+    pub per_vertex: Vec<f64>,
+    /// CQC curve over all vertices: `(r, fraction with NGE <= r)`.
+    pub cqc_all: Vec<(f64, f64)>,
+    /// CQC curve over border vertices.
+    pub cqc_border: Vec<(f64, f64)>,
+    /// How geodesic distances were computed.
+    pub geodesics: &'static str,
+}
+
+/// Evaluates `forward` (#Vs points on `target`) against `truth` with heat-method geodesics on `target`.
+///
+/// `border`: #Vs flags, true for source vertices in the border set (see [`crate::eval::border_vertices`]).
+///
+/// # Errors
+/// Ground-truth errors (wrong counts, indices out of range), geodesic solver failures, [`crate::Error::Cancelled`].
+pub fn evaluate_forward(
+    target: &TriMesh,
+    forward: &[SurfacePoint],
+    border: &[bool],
+    truth: &GroundTruth,
+    progress: &Progress,
+) -> Result<Evaluation> {
+    let geo = HeatGeodesics::new(target, &HeatOptions::default())?;
+    evaluate_forward_with(target, &geo, forward, border, truth, progress)
+}
+
+/// [`evaluate_forward`] with a prefactored geodesic solver of `target` (for evaluating many maps onto one
+/// target).
+///
+/// # Errors
+/// As [`evaluate_forward`].
+pub fn evaluate_forward_with(
+    target: &TriMesh,
+    geo: &HeatGeodesics,
+    forward: &[SurfacePoint],
+    border: &[bool],
+    truth: &GroundTruth,
+    progress: &Progress,
+) -> Result<Evaluation> {
+    let errs = evaluate_point_map(target, geo, forward, truth, progress)?;
+    let mut per_vertex = vec![f64::NAN; forward.len()];
+    for (k, &s) in errs.source_vertices.iter().enumerate() {
+        per_vertex[s] = errs.errors[k];
+    }
+    let border_errors = errs.errors_where(|s, _| border.get(s).copied().unwrap_or(false));
+    Ok(Evaluation {
+        all: summarize(&errs.errors),
+        border: summarize(&border_errors),
+        cqc_all: cqc_curve(&errs.errors, CQC_MAX_R, CQC_SAMPLES),
+        cqc_border: cqc_curve(&border_errors, CQC_MAX_R, CQC_SAMPLES),
+        per_vertex,
+        geodesics: "heat method (Crane et al. 2013), t = mean edge length^2; about 1% mean relative error",
+    })
+}
