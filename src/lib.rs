@@ -31,3 +31,6 @@ pub mod sphere;
 pub use error::{Error, MeshError, NumericalError, Result};
 pub use mesh::TriMesh;
 pub use progress::Progress;
+
+#[cfg(target_arch = "wasm32")]
+pub mod wasm;

@@ -251,12 +251,12 @@ fn rotate(positions: &[Vec3], r: Mat3) -> Vec<Vec3> {
 }
 
 fn nearest_maps(from: &[Vec3], onto: &MeshLocator) -> (Vec<SurfacePoint>, Vec<usize>) {
-    #[cfg(feature = "parallel")]
+    #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
     {
         use rayon::prelude::*;
         from.par_iter().map(|p| (onto.nearest_point(*p), onto.nearest_vertex(*p))).unzip()
     }
-    #[cfg(not(feature = "parallel"))]
+    #[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
     {
         from.iter().map(|p| (onto.nearest_point(*p), onto.nearest_vertex(*p))).unzip()
     }

@@ -81,12 +81,12 @@ fn jacobi_sweep(params: &KernelParams, motion: &[f32], flow_in: &[f32], flow_out
             }
         }
     };
-    #[cfg(feature = "parallel")]
+    #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
     {
         use rayon::prelude::*;
         flow_out.par_chunks_mut(2 * npix).enumerate().for_each(|(f, c)| per_face(f, c));
     }
-    #[cfg(not(feature = "parallel"))]
+    #[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
     {
         flow_out.chunks_mut(2 * npix).enumerate().for_each(|(f, c)| per_face(f, c));
     }
