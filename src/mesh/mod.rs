@@ -1,4 +1,4 @@
-//! Triangle meshes: the [`TriMesh`] type, reading and writing ([`io`]), validation ([`validate`]) and a
+//! Triangle meshes: the [`TriMesh`] type, reading and writing ([`io`]), validation ([`validate()`]) and a
 //! generator of synthetic test shapes ([`generate`]).
 //!
 //! Conventions: vertices are `positions[i]` (model units, whatever the file used); faces are
@@ -41,7 +41,7 @@ pub struct Normalization {
 }
 
 impl TriMesh {
-    /// Builds a mesh from positions and faces (no validation; see [`validate`]).
+    /// Builds a mesh from positions and faces (no validation; see [`validate()`]).
     pub fn new(positions: Vec<Vec3>, faces: Vec<[usize; 3]>) -> Self {
         Self { positions, faces }
     }
