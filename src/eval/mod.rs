@@ -1,1 +1,45 @@
-//! Evaluation of correspondences: geodesic distances, normalised geodesic error, CQC curves.
+//! Evaluation of correspondences (Princeton protocol): geodesic distances, normalised geodesic error (NGE),
+//! CQC curves and summaries, the seed paper's border vertices and non-isometric deformation (NID).
+//!
+//! - [`HeatGeodesics`]: heat-method geodesic distances (about 1% mean relative error at `t = h^2`);
+//!   [`FastMarchingGeodesics`] / [`fast_marching_distances`] (first-order fast marching, more accurate near the
+//!   source) and [`dijkstra_distances`] (edge paths) need no linear solver; any [`GeodesicSolver`] drives the
+//!   error functions;
+//! - [`normalized_geodesic_errors`], [`evaluate_vertex_map`], [`evaluate_point_map`]: NGE per match against a
+//!   [`GroundTruth`] (identity or `.vts` pairs);
+//! - [`summarize`], [`cqc_curve`], [`cqc_csv`], [`cqc_svg`]: statistics and plots;
+//! - [`border_vertices`]: theta/phi margins of the equirectangular grid (seed Eq. 2);
+//! - [`nid`]: seed Eq. 4.
+//!
+//! # Example
+//! ```
+//! use cubecorr::eval::{summarize, cqc_curve, CQC_MAX_R};
+//! let errors = [0.0, 0.01, 0.02, 0.3];
+//! let s = summarize(&errors);
+//! assert_eq!(s.count, 4);
+//! assert!((s.cqc_025 - 0.75).abs() < 1e-12);
+//! let curve = cqc_curve(&errors, CQC_MAX_R, 26);
+//! assert_eq!(curve.len(), 26);
+//! ```
+//!
+//! # References
+//! - V. G. Kim, Y. Lipman, T. Funkhouser, "Blended Intrinsic Maps", SIGGRAPH 2011 (NGE, CQC);
+//! - K. Crane, C. Weischedel, M. Wardetzky, "Geodesics in Heat", ACM TOG 2013;
+//! - Hashemibakhtiar et al., GRAPP 2023 (border vertices, NID).
+
+mod border;
+mod cqc;
+mod geodesic;
+mod geodesic_error;
+mod graph_geodesic;
+mod nid;
+
+pub use border::{border_vertices, is_border_position, sphere_angles, SEED_BORDER_MARGIN};
+pub use cqc::{cqc_csv, cqc_curve, cqc_svg, summarize, ErrorSummary, CQC_MAX_R};
+pub use geodesic::{GeodesicSolver, HeatGeodesics, HeatOptions};
+pub use geodesic_error::{
+    evaluate_point_map, evaluate_vertex_map, normalized_geodesic_errors, normalized_geodesic_errors_at_points,
+    normalized_geodesic_errors_with_progress, parse_vts, GroundTruth, MapErrors,
+};
+pub use graph_geodesic::{dijkstra_distances, fast_marching_distances, FastMarchingGeodesics};
+pub use nid::{nid, NidOptions};
