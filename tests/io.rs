@@ -915,9 +915,12 @@ fn random_bytes_fail_cleanly() {
 
 #[test]
 fn mutated_inputs_never_panic() {
-    let mut rng = Rng(42);
+    // CUBECORR_IO_FUZZ_ROUNDS=100000 (with --release) fuzzes longer; the default keeps the test quick.
+    let rounds: usize = std::env::var("CUBECORR_IO_FUZZ_ROUNDS").ok().and_then(|s| s.parse().ok()).unwrap_or(300);
+    let seed: u64 = std::env::var("CUBECORR_IO_FUZZ_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(42);
+    let mut rng = Rng(seed);
     for (format, bytes) in samples() {
-        for _ in 0..300 {
+        for _ in 0..rounds {
             let mut b = bytes.clone();
             for _ in 0..1 + rng.below(4) {
                 let i = rng.below(b.len());

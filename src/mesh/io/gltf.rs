@@ -278,6 +278,13 @@ impl Builder<'_, '_> {
             if acc.dimensions() != Dimensions::Vec3 {
                 return Err(self.reader.err(format!("{label}: POSITION is not VEC3")));
             }
+            // Check the face budget before reading anything (an accessor may be shared by many primitives).
+            let corners = prim.indices().map_or(acc.count(), |ia| ia.count());
+            let tri_count = match mode {
+                Mode::Triangles => corners / 3,
+                _ => corners.saturating_sub(2),
+            };
+            check_limit("faces", (self.faces.len() + tri_count) as u64, self.max_faces)?;
             let left = self.max_raw_vertices.saturating_sub(self.positions.len());
             let (p, _) = self.reader.read_accessor(&acc, left, "vertices")?;
             let nv = p.len() / 3;
@@ -303,12 +310,6 @@ impl Builder<'_, '_> {
                 }
                 None => (base..base + nv).collect(),
             };
-            let n = idx.len();
-            let tri_count = match mode {
-                Mode::Triangles => n / 3,
-                _ => n.saturating_sub(2),
-            };
-            check_limit("faces", (self.faces.len() + tri_count) as u64, self.max_faces)?;
             for t in 0..tri_count {
                 let [a, b, c] = match mode {
                     Mode::Triangles => [idx[3 * t], idx[3 * t + 1], idx[3 * t + 2]],

@@ -14,7 +14,7 @@
 //! Conventions: vertex and face order of OBJ, OFF and PLY are exactly those of the file (indices become
 //! 0-based). Polygons with more than 3 vertices are fan-triangulated `(p0, p_i, p_i+1)` and counted in
 //! [`Repairs::triangulated_polygons`]. Non-finite coordinates are read as they are; validation
-//! ([`crate::mesh::validate`]) rejects them with the vertex index.
+//! ([`validate`](fn@crate::mesh::validate)) rejects them with the vertex index.
 //!
 //! Robustness: no reader allocates by a count found in a header (reservations are capped by what the
 //! remaining bytes can hold), every loop consumes input, and malformed input of any kind (truncation,
@@ -173,8 +173,9 @@ impl Default for ReadOptions {
 pub struct Repairs {
     /// Number of file vertices merged into an earlier vertex with the same position (STL, glTF).
     pub welded_vertices: usize,
-    /// File vertex (STL corner `3 * facet + corner`, or glTF vertex in traversal order: all primitive
-    /// instances concatenated) -> mesh vertex; `Some` only when it is not the identity.
+    /// File vertex -> mesh vertex, `Some` only when it is not the identity. File vertices are the STL
+    /// corners in file order (`3 * facet + corner` when every facet is a triangle) or the glTF vertices in
+    /// traversal order (all primitive instances concatenated).
     pub vertex_map: Option<Vec<usize>>,
     /// Number of file polygons with more than 3 vertices that were fan-triangulated.
     pub triangulated_polygons: usize,
@@ -230,7 +231,7 @@ impl Repairs {
 /// A mesh read from a file, with the format it was read as and the repairs applied.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LoadedMesh {
-    /// The triangle mesh (not validated: call [`crate::mesh::validate`]).
+    /// The triangle mesh (not validated: call [`validate`](fn@crate::mesh::validate)).
     pub mesh: TriMesh,
     /// The format it was read as (`Gltf` or `Glb` after the container actually found).
     pub format: Format,

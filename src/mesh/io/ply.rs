@@ -98,7 +98,8 @@ impl Data<'_> {
                     t.next_token().ok_or_else(|| (Some(line), "unexpected end of data".to_string()))?;
                 let s = std::str::from_utf8(tok).ok();
                 let v = if ty.is_integer() {
-                    s.and_then(|s| s.parse::<i64>().ok()).map(|v| v as f64)
+                    // Integers; "3.0" is tolerated (integrality is checked where it matters).
+                    s.and_then(|s| s.parse::<i64>().ok().map(|v| v as f64).or_else(|| s.parse::<f64>().ok()))
                 } else {
                     s.and_then(|s| s.parse::<f64>().ok())
                 };
