@@ -959,3 +959,23 @@ fn limits_are_enforced() {
     let zero = ReadOptions { max_vertices: 0, ..ReadOptions::default() };
     assert!(matches!(read_mesh(b"", None, &zero), Err(Error::InvalidOption { .. })));
 }
+
+#[cfg(not(target_arch = "wasm32"))]
+#[test]
+fn read_mesh_file_uses_extension_then_content() {
+    use cubecorr::mesh::io::read_mesh_file;
+    let dir = std::env::temp_dir().join(format!("cubecorr-io-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let m = icosahedron();
+    let ply = dir.join("shape.ply");
+    std::fs::write(&ply, write_mesh(&m, Format::Ply).unwrap()).unwrap();
+    let unknown = dir.join("shape.bin");
+    std::fs::write(&unknown, write_mesh(&m, Format::Off).unwrap()).unwrap();
+    let opts = ReadOptions::default();
+    assert_eq!(read_mesh_file(&ply, &opts).unwrap().format, Format::Ply);
+    let l = read_mesh_file(&unknown, &opts).unwrap();
+    assert_eq!(l.format, Format::Off);
+    assert_same_bits(&m, &l.mesh);
+    assert!(matches!(read_mesh_file(&dir.join("missing.obj"), &opts), Err(Error::Io(_))));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
