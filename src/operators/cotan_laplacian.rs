@@ -36,10 +36,18 @@ impl FemPattern {
     /// # Panics
     /// If a face index is out of range (validate the mesh first).
     pub fn new(mesh: &TriMesh) -> Self {
-        let n = mesh.vertex_count();
+        Self::from_faces(mesh.vertex_count(), &mesh.faces)
+    }
+
+    /// [`FemPattern::new`] from a vertex count and faces (#F).
+    ///
+    /// # Panics
+    /// If a face index is `>= vertex_count`.
+    pub fn from_faces(vertex_count: usize, faces: &[[usize; 3]]) -> Self {
+        let n = vertex_count;
         // Column lists of neighbours (undirected, both directions), plus the diagonal.
         let mut counts = vec![1usize; n + 1];
-        for f in &mesh.faces {
+        for f in faces {
             for a in 0..3 {
                 counts[f[a]] += 2; // each face corner touches two other vertices (duplicates removed below)
             }
@@ -54,7 +62,7 @@ impl FemPattern {
             raw[fill[i]] = i;
             fill[i] += 1;
         }
-        for f in &mesh.faces {
+        for f in faces {
             for a in 0..3 {
                 let i = f[a];
                 raw[fill[i]] = f[(a + 1) % 3];
@@ -82,8 +90,7 @@ impl FemPattern {
             let hi = col_offsets[c + 1];
             lo + row_indices[lo..hi].binary_search(&r).expect("entry in pattern")
         };
-        let face_slots = mesh
-            .faces
+        let face_slots = faces
             .iter()
             .map(|f| {
                 let mut s = [0usize; 9];

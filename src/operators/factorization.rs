@@ -93,6 +93,22 @@ impl SparseCholesky {
         self.numeric(a.values())
     }
 
+    /// Recomputes the numeric factor from a new value array laid out exactly like the values of the matrix
+    /// given to [`SparseCholesky::new`] (same pattern, same entry order), without building a matrix.
+    ///
+    /// # Errors
+    /// [`NumericalError::NotPositiveDefinite`] when the length differs or the factorisation fails.
+    pub fn refactor_values(&mut self, values: &[Real]) -> Result<()> {
+        if values.len() != self.source_row_indices.len() {
+            return Err(not_pd(&format!(
+                "value array has {} entries, the pattern {}",
+                values.len(),
+                self.source_row_indices.len()
+            )));
+        }
+        self.numeric(values)
+    }
+
     fn numeric(&mut self, source_values: &[Real]) -> Result<()> {
         for (dst, &s) in self.lower_values.iter_mut().zip(&self.source_slots) {
             *dst = source_values[s];
