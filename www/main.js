@@ -4,6 +4,7 @@ import { Viewer } from './viewer.js';
 import { readLink, writeLink } from './share.js';
 import { fetchLimited, MAX_MESH_BYTES } from './fetch.js';
 import * as session from './session.js';
+import { writeGltf } from './gltf.js';
 import { targetColours, pullBack, errorColours, drawColourBar } from './colour.js';
 
 const $ = (id) => document.getElementById(id);
@@ -380,9 +381,12 @@ function showSummary(ev) {
   const rows = [['matches', s.count], ['mean NGE', fmt(s.mean)], ['median', fmt(s.median)], ['95th pct', fmt(s.p95)],
     ['max', fmt(s.max)], ['CQC @0.025', fmt(s.cqc_025, 3)], ['CQC @0.05', fmt(s.cqc_05, 3)], ['CQC @0.10', fmt(s.cqc_10, 3)],
     ['CQC area', fmt(s.cqc_area, 3)]];
+  if (s.border && typeof s.border === 'object') rows.push(['border: matches', s.border.count], ['border: mean NGE', fmt(s.border.mean)]);
+  if (typeof s.geodesics === 'string') rows.push(['geodesics', s.geodesics]);
   const dl = $('summary');
   dl.replaceChildren();
   for (const [k, v] of rows) {
+    if (v === undefined) continue;
     const dt = document.createElement('dt'); dt.textContent = k;
     const dd = document.createElement('dd'); dd.textContent = String(v ?? '–');
     dl.append(dt, dd);
@@ -586,6 +590,14 @@ function wire() {
   $('export-mesh-btn').addEventListener('click', async () => {
     const format = $('export-mesh-format').value;
     try {
+      if (format === 'gltf') {
+        // The source connectivity placed on the target by the forward map, coloured by correspondence.
+        const c = state.corr, tm = state.meshes.tgt, n = c.forwardFaces.length;
+        const pos = new Float32Array(3 * n);
+        for (let i = 0; i < n; i++) pos.set(pointOn(tm, c.forwardFaces[i], [c.forwardBary[3 * i], c.forwardBary[3 * i + 1], c.forwardBary[3 * i + 2]]), 3 * i);
+        download('corresponded.gltf', writeGltf(pos, state.meshes.src.indices, state.srcColours, 'corresponded'), 'model/gltf+json');
+        return;
+      }
       const { bytes } = await engine.call('correspondedMesh', { format });
       download(`corresponded.${format}`, bytes, format === 'gltf' ? 'model/gltf+json' : 'application/octet-stream');
     } catch (e) { showError(`Export failed: ${e.message}`); }

@@ -37,6 +37,7 @@ export function encode({ meshes, options, corr, gt, camera, pick }) {
     maps: corr ? {
       forwardFaces: packArray(corr.forwardFaces), forwardBary: packArray(corr.forwardBary),
       backwardFaces: packArray(corr.backwardFaces), backwardBary: packArray(corr.backwardBary),
+      sourceSphere: corr.sourceSphere && corr.sourceSphere.length ? packArray(corr.sourceSphere) : null,
     } : null,
     groundTruth: { src: gt.src ? packArray(gt.src) : null, tgt: gt.tgt ? packArray(gt.tgt) : null },
     view: { camera, pick },
@@ -63,6 +64,7 @@ export function decode(text) {
   const corr = mp ? {
     forwardFaces: unpackArray(mp.forwardFaces, Uint32Array, 'forwardFaces'), forwardBary: unpackArray(mp.forwardBary, Float64Array, 'forwardBary'),
     backwardFaces: unpackArray(mp.backwardFaces, Uint32Array, 'backwardFaces'), backwardBary: unpackArray(mp.backwardBary, Float64Array, 'backwardBary'),
+    sourceSphere: mp.sourceSphere ? unpackArray(mp.sourceSphere, Float64Array, 'sourceSphere') : new Float64Array(0),
   } : null;
   const g = doc.groundTruth || {};
   const gt = { src: g.src ? unpackArray(g.src, Uint32Array, 'ground truth') : null, tgt: g.tgt ? unpackArray(g.tgt, Uint32Array, 'ground truth') : null };

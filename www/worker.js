@@ -32,6 +32,8 @@ function corrArrays(c) {
   return {
     forwardFaces: c.forwardFaces(), forwardBary: c.forwardBary(), forwardVertices: c.forwardVertices(),
     backwardFaces: c.backwardFaces(), backwardBary: c.backwardBary(), backwardVertices: c.backwardVertices(),
+    // #Vs*3 source sphere positions (border-vertex figures); not in every build
+    sourceSphere: typeof c.sourceSphere === 'function' ? c.sourceSphere() : new Float64Array(0),
     report,
   };
 }
@@ -83,10 +85,13 @@ const ops = {
     r.seconds = (performance.now() - t0) / 1000;
     return r;
   },
-  setCorrespondence({ forwardFaces, forwardBary, backwardFaces, backwardBary }) {
+  setCorrespondence({ forwardFaces, forwardBary, backwardFaces, backwardBary, sourceSphere }) {
     const src = need('src'), tgt = need('tgt');
     freeCorr();
-    corr = cc.Correspondence.fromArrays(forwardFaces, forwardBary, backwardFaces, backwardBary, src, tgt);
+    // Builds whose fromArrays also takes the source sphere (#Vs*3, may be empty) declare 7 parameters.
+    corr = cc.Correspondence.fromArrays.length >= 7
+      ? cc.Correspondence.fromArrays(forwardFaces, forwardBary, backwardFaces, backwardBary, sourceSphere || new Float64Array(0), src, tgt)
+      : cc.Correspondence.fromArrays(forwardFaces, forwardBary, backwardFaces, backwardBary, src, tgt);
     return corrArrays(corr);
   },
   evaluate({ gtSrc, gtTgt }) {

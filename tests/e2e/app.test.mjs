@@ -178,11 +178,16 @@ describe('cubecorr browser app', () => {
     const json = JSON.parse((await grab('#export-json-btn')).bytes.toString());
     assert.equal(json.forward.faces.length, counts[0]);
     assert.equal(json.backward.bary.length, 3 * counts[1]);
-    for (const fmt of ['obj', 'ply', 'gltf']) {
+    for (const fmt of ['obj', 'ply', 'off', 'gltf']) {
       await page.selectOption('#export-mesh-format', fmt);
       const m = await grab('#export-mesh-btn');
       assert.equal(m.name, `corresponded.${fmt}`);
       assert.ok(m.bytes.length > 100, `${fmt} export is ${m.bytes.length} bytes`);
+      if (fmt === 'gltf') {
+        const g = JSON.parse(m.bytes.toString());
+        assert.equal(g.asset.version, '2.0');
+        assert.equal(g.accessors[0].count, counts[0], 'glTF vertex count is not the source vertex count');
+      }
     }
     if (h.summary) {
       const svg = (await grab('#export-cqc-btn')).bytes.toString();
