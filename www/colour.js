@@ -12,7 +12,7 @@ export function targetColours(positions) {
   const out = new Float32Array(3 * n);
   for (let i = 0; i < n; i++) for (let d = 0; d < 3; d++) {
     const span = hi[d] - lo[d];
-    out[3 * i + d] = 0.1 + 0.85 * (span > 0 ? (positions[3 * i + d] - lo[d]) / span : 0.5);
+    out[3 * i + d] = 0.05 + 0.9 * (span > 0 ? (positions[3 * i + d] - lo[d]) / span : 0.5);
   }
   return out;
 }

@@ -274,6 +274,7 @@ function resetCorrespondence() {
   for (const s of SLOTS) viewer.clearMarkers(s);
   $('pick-info').hidden = true;
   $('results').hidden = true;
+  $('report').hidden = true;
   $('device-badge').textContent = 'flow: –';
   $('device-badge').className = 'badge';
   setColourBar(null);
@@ -320,6 +321,8 @@ async function runMatch() {
 async function applyCorrespondence(corr) {
   state.corr = corr;
   test.mapHash = mapHash(corr);
+  test.report = corr.report;
+  showReport(corr.report);
   const device = findDevice(corr.report);
   test.device = device;
   const badge = $('device-badge');
@@ -395,6 +398,19 @@ function showSummary(ev) {
   if (img.src) URL.revokeObjectURL(img.src);
   img.src = URL.createObjectURL(new Blob([ev.cqcSvg], { type: 'image/svg+xml' }));
   $('results').hidden = false;
+}
+
+function showReport(report) {
+  const box = $('report');
+  if (!report || typeof report !== 'object' || Object.keys(report).length === 0) { box.hidden = true; return; }
+  const lines = [];
+  if (report.flow_device) lines.push(`flow device: ${report.flow_device}`);
+  if (Array.isArray(report.sizes)) lines.push(`sizes (vertices, faces): ${report.sizes.map((s) => s.join(', ')).join(' / ')}`);
+  if (Array.isArray(report.stage_seconds)) for (const [n, s] of report.stage_seconds) lines.push(`${n}: ${Number(s).toFixed(2)} s`);
+  const b = report.bijectivity;
+  if (b && typeof b === 'object') for (const [k, v] of Object.entries(b)) lines.push(`${k}: ${typeof v === 'number' ? v.toPrecision(4) : JSON.stringify(v)}`);
+  $('report-text').textContent = lines.join('\n') + '\n\n' + JSON.stringify(report, null, 1);
+  box.hidden = false;
 }
 
 function setColourBar(range) {

@@ -31,8 +31,8 @@ export class Viewer {
     for (const slot of SLOTS) {
       const scene = new Scene();
       scene.background = new Color(0x2a2c30);
-      scene.add(new HemisphereLight(0xffffff, 0x444450, 1.6));
-      const sun = new DirectionalLight(0xffffff, 1.6);
+      scene.add(new HemisphereLight(0xffffff, 0x404048, 1.1));
+      const sun = new DirectionalLight(0xffffff, 1.5);
       scene.add(sun);
       scene.add(sun.target);
       this.slots[slot] = { scene, sun, mesh: null, centre: new Vector3(), scale: 1, markers: [] };

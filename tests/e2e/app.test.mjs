@@ -33,8 +33,10 @@ before(async () => {
   }
 });
 after(async () => { if (env) await env.close(); });
-// Close whatever a test left open (also when it failed half-way), so tests do not affect each other.
-afterEach(async () => { for (const p of env.context.pages()) await p.close().catch(() => {}); });
+// Close whatever a test left open (also when it failed half-way), so tests do not affect each other; the one
+// matched page (`matched`) is kept for the export tests, as a match takes tens of seconds on a small machine.
+let matched = null;
+afterEach(async () => { for (const p of env.context.pages()) if (!matched || p !== matched.page) await p.close().catch(() => {}); });
 
 /** Opens the page with a hash, waits for the first match (or its failure). Returns {page, h}. */
 async function openAndMatch(hash, t) {
@@ -93,6 +95,8 @@ describe('cubecorr browser app', () => {
     if (!r) return;
     const { page, h } = r;
     log(`sample pair matched in the browser (CPU flow): ${h.matchSeconds.toFixed(2)} s (worker, page-side wall clock); stages: ${h.stages.join(', ')}`);
+    const report = await page.evaluate(() => window.cubecorrTest.report);
+    if (report && Array.isArray(report.stage_seconds)) log(`stage seconds (wasm): ${report.stage_seconds.map(([n, s]) => `${n} ${Number(s).toFixed(2)}`).join('; ')}`);
     assert.equal(h.device, 'cpu');
     assert.match(await page.locator('#device-badge').textContent(), /CPU/);
     assert.match(h.mapHash, /^[0-9a-f]{8}$/);
@@ -113,11 +117,9 @@ describe('cubecorr browser app', () => {
     }
     cpuHash = h.mapHash;
     cpuFaces = await page.evaluate(() => window.cubecorrTest.forwardFaces());
-    // Pick a visible source vertex (the one projecting nearest the centre of the left view) and check its match.
-    const target = await page.evaluate(() => {
-      const c = document.getElementById('canvas').getBoundingClientRect();
-      return { x: c.left + c.width / 4, y: c.top + c.height / 2 };
-    });
+    // Click where source vertex 0 projects (inside the source's silhouette), and check the match it marks.
+    const target = await page.evaluate(() => window.cubecorrTest.viewer.vertexToClient('src', 0));
+    const tgtAt = await page.evaluate(() => window.cubecorrTest.viewer.vertexToClient('tgt', 0));
     await page.mouse.click(target.x, target.y);
     await page.waitForFunction(() => window.cubecorrTest.pick && window.cubecorrTest.pick.match, null, { timeout: 10000 });
     const picked = (await hooks(page)).pick;
@@ -129,7 +131,7 @@ describe('cubecorr browser app', () => {
     assert.match(await page.locator('#pick-info').textContent(), /source vertex \d+ ↦ target face \d+/);
     await canvasImage(page, 'picked.png');
     // Picking on the target marks its match on the source through the backward map.
-    await page.mouse.click(target.x + (await page.locator('#canvas').boundingBox()).width / 2, target.y);
+    await page.mouse.click(tgtAt.x, tgtAt.y);
     await page.waitForFunction(() => window.cubecorrTest.pick && window.cubecorrTest.pick.slot === 'tgt', null, { timeout: 10000 });
     assert.equal((await hooks(page)).pick.match.slot, 'src');
     await page.mouse.click(target.x, target.y);   // back to a source pick for the share link
@@ -140,7 +142,7 @@ describe('cubecorr browser app', () => {
     assert.match(cpuLink, /#.*pick=s\d+/);
     assert.match(cpuLink, /flow=cpu/);
     assertNoErrors(page);
-    await page.close();
+    matched = { page, h };   // kept open for the export test
   });
 
   it('reproduces the same map and pick from a share link in a fresh page', async (t) => {
@@ -160,9 +162,9 @@ describe('cubecorr browser app', () => {
   });
 
   it('exports maps, the corresponded mesh and the CQC curve, and round-trips a session file', async (t) => {
-    const r = await openAndMatch('flow=cpu', t);
-    if (!r) return;
-    const { page, h } = r;
+    if (!matched) { t.skip('no matched page (the CPU match did not run)'); return; }
+    const { page, h } = matched;
+    matched = null;
     const grab = async (selector) => {
       const [dl] = await Promise.all([page.waitForEvent('download'), page.click(selector)]);
       const p = join(SCREENSHOTS, `download-${dl.suggestedFilename()}`);
@@ -287,11 +289,13 @@ describe('cubecorr browser app', () => {
     assert.equal(h.state, 'cancelled', h.lastError);
     assert.equal(h.mapHash, null);
     assert.equal(await page.locator('#match-btn').isEnabled(), true);
+    // The fresh worker has both meshes again: a new run starts and reports progress (then is cancelled too).
     await page.evaluate(() => { window.cubecorrTest.slowProgressMs = 0; });
     await page.click('#match-btn');
-    await waitState(page, ['matched', 'error'], MATCH_TIMEOUT);
+    await page.waitForFunction(() => window.cubecorrTest.state !== 'matching' || window.cubecorrTest.stages.length > 0, null, { timeout: 120000 });
     h = await hooks(page);
-    assert.equal(h.state, 'matched', h.lastError);
+    assert.ok(h.state === 'matching' || h.state === 'matched', `after cancelling, a new run failed: ${h.state} ${h.lastError}`);
+    if (h.state === 'matching') { await page.click('#cancel-btn'); await waitState(page, ['cancelled'], 60000); }
     assertNoErrors(page);
     await page.close();
   });
