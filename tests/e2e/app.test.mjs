@@ -4,7 +4,7 @@
 // matchMeshes still throws "not assembled yet".
 import { describe, it, before, after, afterEach } from 'node:test';
 import assert from 'node:assert/strict';
-import { readFileSync, statSync, writeFileSync } from 'node:fs';
+import { existsSync, readFileSync, statSync } from 'node:fs';
 import { gzipSync } from 'node:zlib';
 import { join } from 'node:path';
 import { setup, openPage, waitState, hooks, notAssembled, decodePng, regionStats, SCREENSHOTS, ROOT } from './helpers.mjs';
@@ -84,6 +84,14 @@ describe('cubecorr browser app', () => {
     assert.ok(regionStats(img, 0, half - 2, BG).coverage > 0.05, 'source mesh not drawn');
     assert.ok(regionStats(img, half + 2, img.width, BG).coverage > 0.05, 'target mesh not drawn');
     assert.equal(await page.locator('#match-btn').isEnabled(), true);
+    // Served with a CSP header (the page also carries it in a meta tag), and nothing is fetched from elsewhere.
+    const csp = page.response.headers()['content-security-policy'] || '';
+    assert.match(csp, /script-src 'self' 'wasm-unsafe-eval'/);
+    assert.match(await page.locator('meta[http-equiv=Content-Security-Policy]').getAttribute('content'), /default-src 'none'/);
+    const origin = new URL(env.url).origin;
+    const foreign = page.requests.filter((u) => !u.startsWith(origin) && !/^(data|blob):/.test(u));
+    assert.deepEqual(foreign, [], 'requests outside the site');
+    assert.ok(page.requests.some((u) => u.endsWith('/sub/path/cubecorr/www/cubecorr_bg.wasm')), 'the wasm was not loaded from the sub-path');
     assertNoErrors(page);
     await page.close();
   });
@@ -253,6 +261,31 @@ describe('cubecorr browser app', () => {
     assert.match(await xss.locator('#notice').textContent(), /<img src=x onerror=alert\(1\)>\.obj/);
     assert.equal(await xss.locator('img[src=x]').count(), 0);
     await xss.close();
+  });
+
+  it('refuses a real bad mesh (TOSCA victoria10, 3 holes) and reads .vts ground truth', async (t) => {
+    const data = join(ROOT, '..', 'shared', 'data', 'tosca5k');
+    if (!existsSync(join(data, 'victoria10.off'))) { t.skip(`test data not found at ${data}`); return; }
+    const page = await openPage(env.context, `${env.url}#match=0`);
+    await waitState(page, ['ready'], 120000);
+    await page.setInputFiles('#tgt-file', join(data, 'victoria10.off'));
+    await page.waitForFunction(() => !document.getElementById('error').hidden, null, { timeout: 60000 });
+    const msg = await page.locator('#error').textContent();
+    log(`victoria10.off: ${msg}`);
+    assert.match(msg, /victoria10\.off/);
+    assert.match(msg, /3 boundary loops|boundary|open/i);
+    assert.equal((await hooks(page)).state, 'ready');
+    // Two TOSCA cats with their .vts ground truth (no match here: that is the CLI benchmarks' job).
+    await page.setInputFiles('#src-file', join(data, 'cat0.off'));
+    await page.waitForFunction(() => /cat0\.off: \d+ vertices/.test(document.getElementById('src-info').textContent), null, { timeout: 60000 });
+    await page.setInputFiles('#tgt-file', join(data, 'cat1.off'));
+    await page.waitForFunction(() => /cat1\.off: \d+ vertices/.test(document.getElementById('tgt-info').textContent), null, { timeout: 60000 });
+    await page.setInputFiles('#gt-src-file', join(data, 'corres', 'cat0.vts'));
+    await page.setInputFiles('#gt-tgt-file', join(data, 'corres', 'cat1.vts'));
+    const lines = readFileSync(join(data, 'corres', 'cat0.vts'), 'utf8').trim().split(/\s+/).length;
+    await page.waitForFunction((n) => document.getElementById('gt-status').textContent.includes(`(${n} pairs)`), lines, { timeout: 30000 });
+    assertNoErrors(page);
+    await page.close();
   });
 
   it('takes a mesh dropped on the right half of the view', async () => {

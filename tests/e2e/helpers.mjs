@@ -46,8 +46,10 @@ export async function openPage(context, url) {
   page.on('console', (m) => { if (m.type() === 'error') errors.push(`console: ${m.text()}`); });
   page.on('pageerror', (e) => errors.push(`pageerror: ${e.message}`));
   page.on('requestfailed', (r) => errors.push(`requestfailed: ${r.url()} ${r.failure() && r.failure().errorText}`));
+  page.requests = [];
+  page.on('request', (r) => page.requests.push(r.url()));
   page.errors = errors;
-  await page.goto(url);
+  page.response = await page.goto(url);
   return page;
 }
 
