@@ -260,18 +260,19 @@ fn bench_real_data() {
         println!("  skipped: {dir}cat-01.obj not found");
         return;
     };
-    let prep = |m: &cubecorr::TriMesh| -> Option<(Vec<Vec3>, Vec<f64>)> {
+    // Coarse HKS times used for the rotation (METHOD.md: coarse times drive the rotation).
+    let times = [1.0, 0.5, 0.25, 0.125];
+    let prep = |m: &cubecorr::TriMesh| -> Option<(Vec<Vec3>, Vec<Vec<f64>>)> {
         let t = Instant::now();
         let sm = cubecorr::sphere::sphere_map(m, &Default::default(), &Progress::none());
         let t_sm = t.elapsed().as_secs_f64();
         let t = Instant::now();
-        let opts = cubecorr::hks::HksOptions { times: vec![1.0], ..Default::default() };
-        let h = cubecorr::hks::hks(m, &opts, &Progress::none());
+        let h = cubecorr::hks::HksSolver::new(m, &Default::default(), &Progress::none()).map(|s| s.evaluate_many(&times));
         let t_h = t.elapsed().as_secs_f64();
         match (sm, h) {
-            (Ok(sm), Ok(mut h)) => {
-                println!("  prepared {} vertices: sphere map {t_sm:.1} s, HKS {t_h:.1} s", m.positions.len());
-                Some((sm.positions, h.remove(0)))
+            (Ok(sm), Ok(h)) => {
+                println!("  prepared {} vertices: sphere map {t_sm:.1} s, HKS (200 eigenpairs) {t_h:.1} s", m.positions.len());
+                Some((sm.positions, h))
             }
             (a, b) => {
                 println!("  sphere map / HKS failed: {:?} / {:?}", a.err(), b.err());
@@ -288,31 +289,35 @@ fn bench_real_data() {
         let r = rng.rotation();
         let tgt: Vec<Vec3> = s1.iter().map(|p| r * *p).collect();
         let t = Instant::now();
-        let c = rotation_candidates(&s1, &cat1.faces, &h1, &tgt, &cat1.faces, &h1, &opts, &Progress::none()).unwrap();
+        let c = rotation_candidates(&s1, &cat1.faces, &h1[0], &tgt, &cat1.faces, &h1[0], &opts, &Progress::none()).unwrap();
         t_total += t.elapsed().as_secs_f64();
         errs.push(rotation_angle_between(c[0].rotation, r).to_degrees());
     }
     println!(
-        "  cat-01 vs rotated copy (5 rotations, B = 64): best-candidate error max {:.4} deg, mean time {:.2} s",
+        "  cat-01 vs rotated copy (HKS t = 1, 5 rotations, B = 64): best-candidate error max {:.4} deg, mean time {:.2} s",
         errs.iter().copied().fold(0.0, f64::max),
         t_total / 5.0
     );
-    for other in ["cat-02", "cat-03", "cat-04"] {
+    for other in ["cat-02", "cat-03", "cat-04", "cat-05"] {
         let Some(m) = load(other) else { continue };
         if m.positions.len() != cat1.positions.len() {
             println!("  {other}: vertex count differs, skipped");
             continue;
         }
         let Some((s2, h2)) = prep(&m) else { continue };
-        let c = rotation_candidates(&s1, &cat1.faces, &h1, &s2, &m.faces, &h2, &opts, &Progress::none()).unwrap();
         // Reference: least-squares rotation taking cat-01's sphere vertices to the corresponding ones of the other.
         let reference = kabsch(&s1, &s2);
         let rms: f64 = (s1.iter().zip(&s2).map(|(a, b)| (reference * *a - *b).length_squared()).sum::<f64>() / s1.len() as f64).sqrt();
-        let list: Vec<String> = c
-            .iter()
-            .map(|k| format!("C {:.3} at {:.1} deg", k.correlation, rotation_angle_between(k.rotation, reference).to_degrees()))
-            .collect();
-        println!("  cat-01 -> {other}: {} candidates [{}] from the least-squares rotation (its rms residual {rms:.3})", c.len(), list.join(", "));
+        for (label, k) in [("HKS t=1", 1usize), ("HKS t=1,.5,.25,.125", times.len())] {
+            let src: Vec<&[f64]> = h1[..k].iter().map(|v| v.as_slice()).collect();
+            let tgt: Vec<&[f64]> = h2[..k].iter().map(|v| v.as_slice()).collect();
+            let c = rotation_candidates_multi(&s1, &cat1.faces, &src, &s2, &m.faces, &tgt, &opts, &Progress::none()).unwrap();
+            let list: Vec<String> = c
+                .iter()
+                .map(|q| format!("C {:.3} at {:.1} deg", q.correlation, rotation_angle_between(q.rotation, reference).to_degrees()))
+                .collect();
+            println!("  cat-01 -> {other} [{label}]: {} candidates [{}] from the least-squares rotation (rms residual {rms:.3})", c.len(), list.join(", "));
+        }
     }
 }
 

@@ -45,6 +45,11 @@ use crate::math::{Mat3, Vec3};
 use crate::nearest_point::MeshLocator;
 use crate::{Error, Progress, Result};
 
+/// Refinement stops when the stencil step falls below this (radians, 1e-4 rad = 0.0057 deg).
+const REFINE_MIN_STEP: f64 = 1e-4;
+/// Most refinement iterations (19 to 20 correlation evaluations each) per candidate.
+const REFINE_MAX_ITERATIONS: usize = 10;
+
 /// Options of [`rotation_candidates`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct AlignOptions {
@@ -304,7 +309,7 @@ fn candidates_from_coefficients(
         let total = chosen.len();
         for (idx, cand) in chosen.iter_mut().enumerate() {
             progress.report("align: refine", idx as f64 / total as f64)?;
-            let (r, c) = refiner.refine(cand.rotation, cand.correlation * k, h0, 1e-5, 12);
+            let (r, c) = refiner.refine(cand.rotation, cand.correlation * k, h0, REFINE_MIN_STEP, REFINE_MAX_ITERATIONS);
             *cand = RotationCandidate { rotation: orthonormalize(r), correlation: c / k };
         }
         progress.report("align: refine", 1.0)?;

@@ -220,12 +220,29 @@ pub(crate) fn correlation_at_euler_unchecked(
     let eg: Vec<Complex64> = (0..2 * b - 1)
         .map(|k| Complex64::from_polar(1.0, (k as f64 - (b as f64 - 1.0)) * gamma))
         .collect();
-    let betas = Betas::new(&[beta]);
+    let cb = beta.cos();
+    let ln_c = (0.5 * beta).cos().abs().ln();
+    let ln_s = (0.5 * beta).sin().abs().ln();
+    let bi = b as i64;
     let mut total = 0.0;
-    half_plane_sums(f, g, rec, &betas, |m, n, re, im| {
-        let ph = ea[m as usize] * eg[(n + b as i64 - 1) as usize];
-        let v = re[0] * ph.re - im[0] * ph.im;
-        total += if m == 0 && n == 0 { v } else { 2.0 * v };
-    });
+    for m in 0..bi {
+        for n in -(bi - 1)..bi {
+            if m == 0 && n < 0 {
+                continue;
+            }
+            let mut acc = Complex64::new(0.0, 0.0);
+            rec.run_scalar(m, n, cb, ln_c, ln_s, |l, d| {
+                let (im_, in_) = (ShCoefficients::index(l, m), ShCoefficients::index(l, n));
+                let mut c = Complex64::new(0.0, 0.0);
+                for (fc, gc) in f.iter().zip(g) {
+                    c += fc.coeffs[im_] * gc.coeffs[in_].conj();
+                }
+                acc += c * d;
+            });
+            let ph = ea[m as usize] * eg[(n + bi - 1) as usize];
+            let v = acc.re * ph.re - acc.im * ph.im;
+            total += if m == 0 && n == 0 { v } else { 2.0 * v };
+        }
+    }
     total
 }

@@ -63,10 +63,11 @@ impl WignerRecurrence {
         WignerRecurrence { bandwidth, log_fact, sq }
     }
 
-    /// `d^{l0}_{mn}(beta_j)` for `l0 = max(|m|, |n|)` into `out`.
-    fn seed(&self, m: i64, n: i64, betas: &Betas, out: &mut [f64]) {
+    /// Seed parameters `(log of sqrt binomial, sign, power of cos(beta/2), power of sin(beta/2))` of
+    /// `d^{l0}_{mn}` for `l0 = max(|m|, |n|)`.
+    #[inline]
+    fn seed_params(&self, m: i64, n: i64) -> (f64, f64, i64, i64) {
         let l = m.abs().max(n.abs());
-        // Write the seed as sign * sqrt(C(2l, l + k)) * c^a * s^b.
         let (k, a, b, negative) = if m == l {
             (n, l + n, l - n, (l - n) % 2 != 0)
         } else if m == -l {
@@ -79,11 +80,21 @@ impl WignerRecurrence {
         let lb = 0.5 * (self.log_fact[(2 * l) as usize]
             - self.log_fact[(l + k) as usize]
             - self.log_fact[(l - k) as usize]);
-        let sign = if negative { -1.0 } else { 1.0 };
+        (lb, if negative { -1.0 } else { 1.0 }, a, b)
+    }
+
+    #[inline]
+    fn seed_value((lb, sign, a, b): (f64, f64, i64, i64), ln_c: f64, ln_s: f64) -> f64 {
+        let ta = if a == 0 { 0.0 } else { a as f64 * ln_c };
+        let tb = if b == 0 { 0.0 } else { b as f64 * ln_s };
+        sign * (lb + ta + tb).exp()
+    }
+
+    /// `d^{l0}_{mn}(beta_j)` for `l0 = max(|m|, |n|)` into `out`.
+    fn seed(&self, m: i64, n: i64, betas: &Betas, out: &mut [f64]) {
+        let p = self.seed_params(m, n);
         for ((o, &lc), &ls) in out.iter_mut().zip(&betas.ln_cos_half).zip(&betas.ln_sin_half) {
-            let ta = if a == 0 { 0.0 } else { a as f64 * lc };
-            let tb = if b == 0 { 0.0 } else { b as f64 * ls };
-            *o = sign * (lb + ta + tb).exp();
+            *o = Self::seed_value(p, lc, ls);
         }
     }
 
@@ -118,6 +129,39 @@ impl WignerRecurrence {
                 *p = a * (x - c) * d - bcoef * *p;
             }
             std::mem::swap(&mut cur, &mut prev);
+            visit(l + 1, cur);
+        }
+    }
+}
+
+impl WignerRecurrence {
+    /// Scalar version of [`WignerRecurrence::run`] for one beta (`cos beta`, `ln cos(beta/2)`,
+    /// `ln sin(beta/2)`), calling `visit(l, d^l_{mn}(beta))`.
+    #[inline]
+    pub fn run_scalar(&self, m: i64, n: i64, cb: f64, ln_c: f64, ln_s: f64, mut visit: impl FnMut(usize, f64)) {
+        let l0 = m.unsigned_abs().max(n.unsigned_abs()) as usize;
+        if l0 >= self.bandwidth {
+            return;
+        }
+        let mut cur = Self::seed_value(self.seed_params(m, n), ln_c, ln_s);
+        let mut prev = 0.0;
+        visit(l0, cur);
+        let (am, an) = (m.unsigned_abs() as usize, n.unsigned_abs() as usize);
+        let w = self.bandwidth + 1;
+        let mn = (m * n) as f64;
+        for l in l0..self.bandwidth - 1 {
+            let next = if l == 0 {
+                cb * cur
+            } else {
+                let lf = l as f64;
+                let q = self.sq[(l + 1) * w + am] * self.sq[(l + 1) * w + an];
+                let inv = 1.0 / (lf * q);
+                let a = (2.0 * lf + 1.0) * (lf * (lf + 1.0) * cb - mn) * inv;
+                let b = (lf + 1.0) * self.sq[l * w + am] * self.sq[l * w + an] * inv;
+                a * cur - b * prev
+            };
+            prev = cur;
+            cur = next;
             visit(l + 1, cur);
         }
     }
