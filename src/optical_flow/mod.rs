@@ -21,6 +21,8 @@
 pub mod cpu;
 pub mod cube_map;
 pub mod equirect;
+#[cfg(feature = "gpu")]
+pub mod gpu;
 pub mod params;
 pub mod pyramid;
 mod register;
