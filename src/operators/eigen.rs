@@ -34,9 +34,13 @@
 //!   are deterministic for a given seed, and identical natively and on wasm (everything runs sequentially;
 //!   no threads are needed).
 //!
-//! Multiple eigenvalues (e.g. the `2l + 1`-fold spectrum of a round sphere) are found because rounding in
-//! the solves seeds every eigendirection and the restarted process keeps amplifying what it has not yet
-//! captured; the tests check full multiplicities on icospheres.
+//! * **Multiple eigenvalues.** A Krylov space grown from one vector holds only one direction of an exactly
+//!   degenerate eigenspace (mesh symmetries give multiplicities up to 5: an icosphere's cotan spectrum has
+//!   exact 3-, 4- and 5-fold clusters), so the first run can miss copies. After it converges, deflated
+//!   verification runs restart from fresh random vectors `M`-orthogonal to the accepted eigenvectors
+//!   (which stay locked in the orthogonalisation), merge any eigenvalue found above the smallest accepted
+//!   one and repeat until none is found (one run when nothing was missed). The tests check this on
+//!   icospheres against a dense solver.
 
 use crate::progress::Progress;
 use crate::{Error, NumericalError, Result};
@@ -104,6 +108,9 @@ pub struct LanczosOutput {
     pub operator_applications: usize,
     /// Krylov basis size `m` actually used.
     pub krylov_dim: usize,
+    /// Deflated verification runs performed (at least 1 when `nev < n`; more when missed copies of
+    /// degenerate eigenvalues were found and merged).
+    pub deflation_rounds: usize,
 }
 
 /// Options of [`smallest_eigenpairs`].
@@ -162,6 +169,8 @@ pub struct EigenPairs {
     pub operator_applications: usize,
     /// Krylov basis size used.
     pub krylov_dim: usize,
+    /// Deflated verification runs (see [`lanczos_shift_invert`]).
+    pub deflation_rounds: usize,
 }
 
 impl EigenPairs {
@@ -339,16 +348,20 @@ fn tridiagonalize(mut z: Vec<f64>, n: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     for k in 0..n.saturating_sub(2) {
         let len = n - k - 1;
         let x = &mut z[k * n + k + 1..k * n + n];
-        let xnorm = dot(x, x).sqrt();
-        if xnorm == 0.0 {
+        // Scale first: tiny columns (couplings of converged Ritz values, 1e-160 and below) would underflow
+        // in the squared norms and give a non-orthogonal reflector.
+        let xmax = x.iter().fold(0.0f64, |acc, t| acc.max(t.abs()));
+        if xmax == 0.0 {
             e[k] = 0.0;
             continue;
         }
+        x.iter_mut().for_each(|t| *t /= xmax);
+        let xnorm = dot(x, x).sqrt();
         let alpha = if x[0] > 0.0 { -xnorm } else { xnorm };
         x[0] -= alpha;
         let vnorm = dot(x, x).sqrt();
         x.iter_mut().for_each(|t| *t /= vnorm);
-        e[k] = alpha;
+        e[k] = alpha * xmax;
         has_reflector[k] = true;
         let v: Vec<f64> = x.to_vec();
         // p = A22 v
@@ -483,8 +496,18 @@ fn tridiagonal_ql(d: &mut [f64], e: &mut [f64], z: &mut [f64], n: usize) -> Resu
 /// DGKS threshold: reorthogonalise again when a pass keeps less than this fraction of the norm.
 const DGKS_ETA: f64 = std::f64::consts::FRAC_1_SQRT_2;
 
+/// Most deflated verification runs (each finds at least one missed pair or ends the search).
+const MAX_DEFLATION_ROUNDS: usize = 32;
+
 /// Largest `nev` eigenvalues `theta` of `Op = (S - sigma M)^-1 M` and their `M`-orthonormal eigenvectors,
 /// by thick-restart Lanczos with full reorthogonalisation (see the module documentation).
+///
+/// After the first run has converged, a *deflated verification run* starts from a fresh random vector
+/// `M`-orthogonal to the accepted vectors and looks for eigenvalues of the deflated operator above the
+/// smallest accepted `theta`. A single-vector Krylov space holds only one direction of an exactly
+/// degenerate eigenspace (mesh symmetries give multiplicities up to 5), so copies can be missed; such a
+/// copy shows up in the verification run, is merged in, and the verification repeats until it finds
+/// nothing above the cut.
 ///
 /// `progress` receives stage `"eigensolver"` with the fraction of wanted pairs converged so far.
 ///
@@ -492,8 +515,8 @@ const DGKS_ETA: f64 = std::f64::consts::FRAC_1_SQRT_2;
 /// [`Error::InvalidOption`] for `nev == 0`, `nev > n`, `n == 0`, a Krylov size `<= nev` (unless `= n`), or
 /// a non-positive / non-finite tolerance; [`NumericalError::Diverged`] when the operator produces
 /// non-finite values or a non-positive `M`-norm; [`NumericalError::NotConverged`] after `max_restarts`
-/// restarts (the residual reported is the worst relative residual estimate); errors of the operator and
-/// [`Error::Cancelled`] are passed through.
+/// restarts in one run (the residual reported is the worst relative residual estimate); errors of the
+/// operator and [`Error::Cancelled`] are passed through.
 pub fn lanczos_shift_invert<O: ShiftInvertOperator + ?Sized>(
     op: &O,
     opts: &LanczosOptions,
@@ -520,53 +543,141 @@ pub fn lanczos_shift_invert<O: ShiftInvertOperator + ?Sized>(
             message: format!("{m} must exceed k = {nev} (or equal n = {n})"),
         });
     }
+    let mut rng = SplitMix64(opts.seed);
+    let mut stats = RunStats::default();
+    let first = thick_restart_run(op, &[], 0, nev, m, opts, &mut rng, &mut stats, progress, (0.0, 0.9))?;
+    let mut theta = first.theta;
+    let mut vectors = first.vectors;
+    let mut resid = first.residual_estimates;
+    drop(first.basis);
+    let mut deflation_rounds = 0;
+    // Deflated verification: look for missed eigenpairs above the cut.
+    while n > nev && deflation_rounds < MAX_DEFLATION_ROUNDS {
+        deflation_rounds += 1;
+        let nlock = theta.len();
+        let room = n - nlock;
+        let nev2 = (nev / 10).clamp(4, 16).min(room);
+        let m2 = (2 * nev2 + 20).min(room);
+        let extra = thick_restart_run(op, &vectors, nlock, nev2, m2, opts, &mut rng, &mut stats, progress, (0.9, 0.09))?;
+        let cut = theta[nev - 1];
+        let found = extra.theta.iter().take_while(|&&t| t > cut * (1.0 + 1e-9)).count();
+        if found == 0 {
+            break;
+        }
+        // Merge: accepted and new vectors are M-orthogonal; keep the nev largest theta.
+        let mut all: Vec<(f64, usize)> = theta.iter().copied().enumerate().map(|(i, t)| (t, i)).collect();
+        all.extend(extra.theta[..found].iter().enumerate().map(|(i, &t)| (t, nlock + i)));
+        all.sort_by(|a, b| b.0.total_cmp(&a.0));
+        all.truncate(nev);
+        let mut nv = vec![0.0; n * nev];
+        let mut nt = Vec::with_capacity(nev);
+        let mut nr = Vec::with_capacity(nev);
+        for (dst, &(t, src)) in all.iter().enumerate() {
+            let (col, r) = if src < nlock {
+                (&vectors[src * n..(src + 1) * n], resid[src])
+            } else {
+                let i = src - nlock;
+                (&extra.vectors[i * n..(i + 1) * n], extra.residual_estimates[i])
+            };
+            nv[dst * n..(dst + 1) * n].copy_from_slice(col);
+            nt.push(t);
+            nr.push(r);
+        }
+        theta = nt;
+        vectors = nv;
+        resid = nr;
+    }
+    progress.report("eigensolver", 1.0)?;
+    Ok(LanczosOutput {
+        theta,
+        vectors,
+        residual_estimates: resid,
+        restarts: stats.restarts,
+        operator_applications: stats.applications,
+        krylov_dim: m,
+        deflation_rounds,
+    })
+}
+
+#[derive(Default)]
+struct RunStats {
+    restarts: usize,
+    applications: usize,
+}
+
+struct RunOutput {
+    theta: Vec<f64>,
+    vectors: Vec<f64>,
+    residual_estimates: Vec<f64>,
+    basis: Vec<f64>,
+}
+
+/// One thick-restart Lanczos run for the `nev` largest `theta` of `Op` deflated by the `nlock` locked
+/// `M`-orthonormal columns `locked` (column-major `n x nlock`), with Krylov size `m <= n - nlock`.
+#[allow(clippy::too_many_arguments)]
+fn thick_restart_run<O: ShiftInvertOperator + ?Sized>(
+    op: &O,
+    locked: &[f64],
+    nlock: usize,
+    nev: usize,
+    m: usize,
+    opts: &LanczosOptions,
+    rng: &mut SplitMix64,
+    stats: &mut RunStats,
+    progress: &Progress,
+    (progress_base, progress_span): (f64, f64),
+) -> Result<RunOutput> {
+    let n = op.dim();
     let diverged = |msg: &str| -> Error {
         NumericalError::Diverged { stage: "eigensolver", message: msg.to_string() }.into()
     };
-
-    let mut v = vec![0.0; n * (m + 1)];
+    // Columns 0..nlock: locked vectors; nlock..nlock+m+1: the active basis (v_0 .. v_m).
+    let total = nlock + m + 1;
+    let mut v = vec![0.0; n * total];
+    v[..n * nlock].copy_from_slice(&locked[..n * nlock]);
     let mut h = vec![0.0; m * m];
     let mut mv = vec![0.0; n];
     let mut w = vec![0.0; n];
     let mut mw = vec![0.0; n];
-    let mut coef = vec![0.0; m + 1];
-    let mut rng = SplitMix64(opts.seed);
-    let mut applications = 0usize;
+    let mut coef = vec![0.0; total];
     let mut scale = 0.0f64; // running estimate of ||Op||_M (largest alpha seen)
+    let col = |j: usize| (nlock + j) * n..(nlock + j + 1) * n;
 
-    // Start vector: random, mapped once through Op, M-normalised.
+    // Start vector: random, mapped once through Op, deflated, M-normalised.
     for x in w.iter_mut() {
         *x = rng.next_signed();
     }
     op.mass_mul(&w, &mut mv);
     w.copy_from_slice(&mv);
     op.shifted_solve_in_place(&mut w)?;
-    applications += 1;
+    stats.applications += 1;
+    for _ in 0..if nlock > 0 { 2 } else { 0 } {
+        op.mass_mul(&w, &mut mw);
+        basis_tmul(&v, n, nlock, &mw, &mut coef);
+        basis_sub(&v, n, nlock, &coef, &mut w);
+    }
     op.mass_mul(&w, &mut mw);
     let nrm = dot(&w, &mw);
     if !(nrm.is_finite() && nrm > 0.0) {
         return Err(diverged("start vector has no positive M-norm (is S - sigma M positive definite?)"));
     }
     let inv = 1.0 / nrm.sqrt();
-    for (dst, x) in v[..n].iter_mut().zip(&w) {
+    for (dst, x) in v[col(0)].iter_mut().zip(&w) {
         *dst = x * inv;
     }
 
     let mut j0 = 0usize; // first step of the current cycle (= number of kept Ritz vectors)
     let mut restarts = 0usize;
-    let mut exhausted = false; // the basis spans an invariant subspace that fills R^n
+    let mut exhausted = false;
     let mut nconv_prev = 0usize;
     loop {
         let mut beta_m = 0.0;
+        let mut size = m; // basis size of this cycle (smaller only when the space is exhausted)
         for j in j0..m {
-            // w = Op v_j, mv = M v_j.
-            {
-                let vj = &v[j * n..(j + 1) * n];
-                op.mass_mul(vj, &mut mv);
-            }
+            op.mass_mul(&v[col(j)], &mut mv);
             w.copy_from_slice(&mv);
             op.shifted_solve_in_place(&mut w)?;
-            applications += 1;
+            stats.applications += 1;
             if w.iter().any(|x| !x.is_finite()) {
                 return Err(diverged("shifted solve produced non-finite values"));
             }
@@ -577,47 +688,50 @@ pub fn lanczos_shift_invert<O: ShiftInvertOperator + ?Sized>(
                 for i in 0..j {
                     let hij = h[j * m + i];
                     if hij != 0.0 {
-                        axpy(-hij, &v[i * n..(i + 1) * n], &mut w);
+                        axpy(-hij, &v[col(i)], &mut w);
                     }
                 }
             } else {
                 let b = h[j * m + j - 1];
-                axpy(-b, &v[(j - 1) * n..j * n], &mut w);
+                axpy(-b, &v[col(j - 1)], &mut w);
             }
-            axpy(-alpha, &v[j * n..(j + 1) * n], &mut w);
-            // Full reorthogonalisation (classical Gram-Schmidt, DGKS repeat).
+            axpy(-alpha, &v[col(j)], &mut w);
+            // Full reorthogonalisation against locked + active columns (classical GS, DGKS repeat).
+            let upto = nlock + j + 1;
             op.mass_mul(&w, &mut mw);
             let mut nrm0 = dot(&w, &mw).max(0.0).sqrt();
             let mut nrm = nrm0;
+            // `orthogonal` once a pass kept most of the norm; if three passes keep cancelling, what is
+            // left is rounding noise and is treated as a breakdown below.
+            let mut orthogonal = false;
             for _pass in 0..3 {
-                basis_tmul(&v, n, j + 1, &mw, &mut coef);
-                basis_sub(&v, n, j + 1, &coef, &mut w);
-                alpha += coef[j];
+                basis_tmul(&v, n, upto, &mw, &mut coef);
+                basis_sub(&v, n, upto, &coef, &mut w);
+                alpha += coef[nlock + j];
                 op.mass_mul(&w, &mut mw);
                 nrm = dot(&w, &mw).max(0.0).sqrt();
                 if nrm > DGKS_ETA * nrm0 {
+                    orthogonal = true;
                     break;
                 }
                 nrm0 = nrm;
             }
             h[j * m + j] = alpha;
-            let breakdown = !(nrm > 100.0 * f64::EPSILON * scale);
+            let breakdown = !orthogonal || !(nrm > 100.0 * f64::EPSILON * scale);
             let next = j + 1;
-            let beta;
+            let mut beta = nrm;
             if breakdown {
+                // Invariant subspace: continue with a random direction (coupling 0), if any is left.
                 beta = 0.0;
-                if next >= n {
+                let (head, tail) = v.split_at_mut((nlock + next) * n);
+                if nlock + next >= n || !random_orthonormal(op, head, &mut tail[..n], n, rng, &mut w, &mut mw, &mut coef)
+                {
                     exhausted = true;
-                    v[next * n..(next + 1) * n].iter_mut().for_each(|x| *x = 0.0);
-                } else if !random_orthonormal(op, &mut v, n, next, &mut rng, &mut w, &mut mw, &mut coef) {
-                    // Numerically no room left: the basis is (numerically) all of R^n.
-                    exhausted = true;
-                    v[next * n..(next + 1) * n].iter_mut().for_each(|x| *x = 0.0);
+                    tail[..n].iter_mut().for_each(|x| *x = 0.0);
                 }
             } else {
-                beta = nrm;
                 let inv = 1.0 / nrm;
-                for (dst, x) in v[next * n..(next + 1) * n].iter_mut().zip(&w) {
+                for (dst, x) in v[col(next)].iter_mut().zip(&w) {
                     *dst = x * inv;
                 }
             }
@@ -630,55 +744,52 @@ pub fn lanczos_shift_invert<O: ShiftInvertOperator + ?Sized>(
             if j % 16 == 0 {
                 let f = (nconv_prev as f64 + (nev - nconv_prev) as f64 * (next - j0) as f64 / (m - j0) as f64)
                     / nev as f64;
-                progress.report("eigensolver", 0.99 * f)?;
+                progress.report("eigensolver", progress_base + progress_span * f)?;
             }
             if exhausted {
-                // Only possible at next == n == m in exact arithmetic; if it happens earlier the Ritz
-                // problem is solved on the basis built so far.
-                if next < m {
-                    return finish_small(op, &v, &h, n, m, next, nev, restarts, applications, progress);
-                }
+                size = next;
+                break;
             }
+        }
+        if size < nev {
+            return Err(diverged(&format!("invariant subspace of dimension {size} < k = {nev}")));
         }
 
-        // Ritz pairs of H (m x m), descending.
-        let (vals, vecs) = symmetric_eigen(&h, m)?;
-        let order: Vec<usize> = (0..m).rev().collect();
-        let resid: Vec<f64> = order.iter().map(|&c| (beta_m * vecs[c * m + m - 1]).abs()).collect();
+        // Ritz pairs of H (size x size), descending.
+        let hs: Vec<f64> = if size == m {
+            h.clone()
+        } else {
+            (0..size).flat_map(|c| h[c * m..c * m + size].iter().copied()).collect()
+        };
+        let (vals, vecs) = symmetric_eigen(&hs, size)?;
+        let order: Vec<usize> = (0..size).rev().collect();
+        let resid: Vec<f64> = order.iter().map(|&c| (beta_m * vecs[c * size + size - 1]).abs()).collect();
         let theta: Vec<f64> = order.iter().map(|&c| vals[c]).collect();
-        let mut nconv = 0;
-        let mut worst = 0.0f64;
-        for i in 0..nev {
-            let rel = resid[i] / theta[i].abs().max(f64::MIN_POSITIVE);
-            worst = worst.max(rel);
-            if rel <= opts.tolerance {
-                nconv += 1;
-            }
-        }
+        let rel = |i: usize| resid[i] / theta[i].abs().max(f64::MIN_POSITIVE);
+        let nconv = (0..nev).filter(|&i| rel(i) <= opts.tolerance).count();
+        let worst = (0..nev).map(rel).fold(0.0, f64::max);
         nconv_prev = nconv;
-        progress.report("eigensolver", 0.99 * nconv as f64 / nev as f64)?;
+        progress.report("eigensolver", progress_base + progress_span * nconv as f64 / nev as f64)?;
         if nconv == nev || exhausted {
-            let mut y = vec![0.0; m * nev];
+            let mut y = vec![0.0; size * nev];
             for (dst, &c) in order.iter().take(nev).enumerate() {
-                y[dst * m..(dst + 1) * m].copy_from_slice(&vecs[c * m..(c + 1) * m]);
+                y[dst * size..(dst + 1) * size].copy_from_slice(&vecs[c * size..(c + 1) * size]);
             }
             let mut x = vec![0.0; n * nev];
             matmul(
                 MatMut::from_column_major_slice_mut(&mut x, n, nev),
                 Accum::Replace,
-                MatRef::from_column_major_slice(&v[..n * m], n, m),
-                MatRef::from_column_major_slice(&y, m, nev),
+                MatRef::from_column_major_slice(&v[nlock * n..(nlock + size) * n], n, size),
+                MatRef::from_column_major_slice(&y, size, nev),
                 1.0,
                 gemm_par(),
             );
-            progress.report("eigensolver", 1.0)?;
-            return Ok(LanczosOutput {
+            stats.restarts += restarts;
+            return Ok(RunOutput {
                 theta: theta[..nev].to_vec(),
                 vectors: x,
-                residual_estimates: (0..nev).map(|i| resid[i] / theta[i].abs().max(f64::MIN_POSITIVE)).collect(),
-                restarts,
-                operator_applications: applications,
-                krylov_dim: m,
+                residual_estimates: (0..nev).map(rel).collect(),
+                basis: v,
             });
         }
         if restarts >= opts.max_restarts {
@@ -688,15 +799,14 @@ pub fn lanczos_shift_invert<O: ShiftInvertOperator + ?Sized>(
         restarts += 1;
 
         // Thick restart: keep the best `keep` Ritz vectors and the residual direction.
-        let keep = (nev + (m - nev) / 2).clamp(nev.min(m - 1), m - 1);
+        let keep = (nev + (m - nev) / 2).min(m - 1);
         let mut y = vec![0.0; m * keep];
         for (dst, &c) in order.iter().take(keep).enumerate() {
             y[dst * m..(dst + 1) * m].copy_from_slice(&vecs[c * m..(c + 1) * m]);
         }
-        restart_basis(&mut v, n, m, &y, keep);
-        // v_keep <- v_m (the normalised residual direction).
-        let (head, tail) = v.split_at_mut(m * n);
-        head[keep * n..(keep + 1) * n].copy_from_slice(&tail[..n]);
+        restart_basis(&mut v[nlock * n..], n, m, &y, keep);
+        let (head, tail) = v.split_at_mut((nlock + m) * n);
+        head[(nlock + keep) * n..(nlock + keep + 1) * n].copy_from_slice(&tail[..n]);
         h.iter_mut().for_each(|x| *x = 0.0);
         for i in 0..keep {
             h[i * m + i] = theta[i];
@@ -708,7 +818,7 @@ pub fn lanczos_shift_invert<O: ShiftInvertOperator + ?Sized>(
     }
 }
 
-/// `V[:, 0..keep] <- V[:, 0..m] Y` in row blocks (bounded scratch).
+/// `V[:, 0..keep] <- V[:, 0..m] Y` in row blocks (bounded scratch); `v` is column-major with `n` rows.
 fn restart_basis(v: &mut [f64], n: usize, m: usize, y: &[f64], keep: usize) {
     const BLOCK: usize = 512;
     let mut tmp = vec![0.0; BLOCK.min(n) * keep];
@@ -717,7 +827,7 @@ fn restart_basis(v: &mut [f64], n: usize, m: usize, y: &[f64], keep: usize) {
     while r0 < n {
         let rows = BLOCK.min(n - r0);
         {
-            let lhs = MatRef::from_column_major_slice_with_stride(&v[r0..], rows, m, n);
+            let lhs = MatRef::from_column_major_slice_with_stride(&v[r0..(m - 1) * n + r0 + rows], rows, m, n);
             let dst = MatMut::from_column_major_slice_mut(&mut tmp[..rows * keep], rows, keep);
             matmul(dst, Accum::Replace, lhs, ym, 1.0, gemm_par());
         }
@@ -728,27 +838,28 @@ fn restart_basis(v: &mut [f64], n: usize, m: usize, y: &[f64], keep: usize) {
     }
 }
 
-/// Puts a random vector, `M`-orthonormalised against columns `0..col` of `v`, into column `col`.
-/// Returns false when nothing independent is left.
+/// Writes into `out` a random vector `M`-orthonormalised against all columns of `basis` (column-major,
+/// `n` rows). Returns false when nothing independent is left.
 #[allow(clippy::too_many_arguments)]
 fn random_orthonormal<O: ShiftInvertOperator + ?Sized>(
     op: &O,
-    v: &mut [f64],
+    basis: &[f64],
+    out: &mut [f64],
     n: usize,
-    col: usize,
     rng: &mut SplitMix64,
     w: &mut [f64],
     mw: &mut [f64],
     coef: &mut [f64],
 ) -> bool {
+    let cols = basis.len() / n;
     for x in w.iter_mut() {
         *x = rng.next_signed();
     }
     op.mass_mul(w, mw);
     let nrm_start = dot(w, mw).max(0.0).sqrt();
     for _ in 0..2 {
-        basis_tmul(v, n, col, mw, coef);
-        basis_sub(v, n, col, coef, w);
+        basis_tmul(basis, n, cols, mw, coef);
+        basis_sub(basis, n, cols, coef, w);
         op.mass_mul(w, mw);
     }
     let nrm = dot(w, mw).max(0.0).sqrt();
@@ -756,64 +867,10 @@ fn random_orthonormal<O: ShiftInvertOperator + ?Sized>(
         return false;
     }
     let inv = 1.0 / nrm;
-    for (dst, x) in v[col * n..(col + 1) * n].iter_mut().zip(w.iter()) {
+    for (dst, x) in out.iter_mut().zip(w.iter()) {
         *dst = x * inv;
     }
     true
-}
-
-/// Early exit when the Krylov space became invariant before the basis was full: Rayleigh–Ritz on the
-/// `size` vectors built so far (they span an invariant subspace, so the Ritz pairs are exact).
-#[allow(clippy::too_many_arguments)]
-fn finish_small<O: ShiftInvertOperator + ?Sized>(
-    _op: &O,
-    v: &[f64],
-    h: &[f64],
-    n: usize,
-    m: usize,
-    size: usize,
-    nev: usize,
-    restarts: usize,
-    applications: usize,
-    progress: &Progress,
-) -> Result<LanczosOutput> {
-    if size < nev {
-        return Err(NumericalError::Diverged {
-            stage: "eigensolver",
-            message: format!("invariant subspace of dimension {size} < k = {nev}"),
-        }
-        .into());
-    }
-    let mut hs = vec![0.0; size * size];
-    for c in 0..size {
-        hs[c * size..(c + 1) * size].copy_from_slice(&h[c * m..c * m + size]);
-    }
-    let (vals, vecs) = symmetric_eigen(&hs, size)?;
-    let mut y = vec![0.0; size * nev];
-    let mut theta = Vec::with_capacity(nev);
-    for i in 0..nev {
-        let c = size - 1 - i;
-        theta.push(vals[c]);
-        y[i * size..(i + 1) * size].copy_from_slice(&vecs[c * size..(c + 1) * size]);
-    }
-    let mut x = vec![0.0; n * nev];
-    matmul(
-        MatMut::from_column_major_slice_mut(&mut x, n, nev),
-        Accum::Replace,
-        MatRef::from_column_major_slice(&v[..n * size], n, size),
-        MatRef::from_column_major_slice(&y, size, nev),
-        1.0,
-        gemm_par(),
-    );
-    progress.report("eigensolver", 1.0)?;
-    Ok(LanczosOutput {
-        theta,
-        vectors: x,
-        residual_estimates: vec![0.0; nev],
-        restarts,
-        operator_applications: applications,
-        krylov_dim: m,
-    })
 }
 
 // ---------------------------------------------------------------------------------------------------------
@@ -962,6 +1019,7 @@ fn finalize_pairs(s: &CscMatrix<f64>, m: &CscMatrix<f64>, sigma: f64, out: Lancz
         restarts: out.restarts,
         operator_applications: out.operator_applications,
         krylov_dim: out.krylov_dim,
+        deflation_rounds: out.deflation_rounds,
     })
 }
 
@@ -997,6 +1055,53 @@ mod tests {
                 assert!((d - if i == j { 1.0 } else { 0.0 }).abs() < 1e-12);
             }
         }
+    }
+
+    fn check_eigen(a: &[f64], n: usize, tol: f64) {
+        let (vals, vecs) = symmetric_eigen(a, n).unwrap();
+        let norm = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        for i in 0..n {
+            let vi = &vecs[i * n..(i + 1) * n];
+            for r in 0..n {
+                let av: f64 = (0..n).map(|c| a[c * n + r] * vi[c]).sum();
+                assert!((av - vals[i] * vi[r]).abs() < tol * norm, "residual {i} {r}");
+            }
+            for j in 0..n {
+                let d = dot(vi, &vecs[j * n..(j + 1) * n]);
+                assert!((d - if i == j { 1.0 } else { 0.0 }).abs() < tol, "orthonormality {i} {j}: {d}");
+            }
+        }
+    }
+
+    #[test]
+    fn dense_eigen_arrowhead_graded() {
+        // The shape of H after a thick restart: graded diagonal, an arrow row, then a tridiagonal tail,
+        // with some zero couplings and repeated values.
+        let n = 30;
+        let keep = 12;
+        let mut a = vec![0.0; n * n];
+        let mut rng = SplitMix64(3);
+        for i in 0..keep {
+            a[i * n + i] = 100.0 / (1.0 + (i / 3) as f64).powi(3);
+            let s = if i % 4 == 1 { 0.0 } else { 1e-6 * rng.next_signed() };
+            a[keep * n + i] = s;
+            a[i * n + keep] = s;
+        }
+        for i in keep..n {
+            a[i * n + i] = 1e-3 * (1.0 + rng.next_signed());
+            if i + 1 < n {
+                let b = if i == 20 { 0.0 } else { 1e-3 * rng.next_signed() };
+                a[(i + 1) * n + i] = b;
+                a[i * n + i + 1] = b;
+            }
+        }
+        check_eigen(&a, n, 1e-12);
+        // Couplings near underflow (converged Ritz values after several restarts).
+        for i in 0..keep {
+            a[keep * n + i] *= 1e-160;
+            a[i * n + keep] *= 1e-160;
+        }
+        check_eigen(&a, n, 1e-12);
     }
 
     #[test]
