@@ -160,10 +160,11 @@ fn bench_align_generated() {
     let t = Instant::now();
     let grid = so3_correlation_grid(&[ct.clone()], &[cs.clone()], &Progress::none()).unwrap();
     let t_grid = t.elapsed().as_secs_f64();
+    let ev = CorrelationEvaluator::new(&[ct.clone()], &[cs.clone()]).unwrap();
     let t = Instant::now();
-    let n_eval = 50;
+    let n_eval = 200;
     for _ in 0..n_eval {
-        std::hint::black_box(correlation_at(&[ct.clone()], &[cs.clone()], r).unwrap());
+        std::hint::black_box(ev.evaluate(r));
     }
     let t_eval = t.elapsed().as_secs_f64() / n_eval as f64;
     println!(

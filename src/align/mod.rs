@@ -32,7 +32,7 @@ pub mod spherical_harmonics;
 pub mod wigner;
 
 pub use sampling::sample_equiangular;
-pub use so3_correlation::{correlation_at, euler_zyz_to_matrix, matrix_to_euler_zyz, so3_correlation_grid, So3Grid};
+pub use so3_correlation::{correlation_at, CorrelationEvaluator, euler_zyz_to_matrix, matrix_to_euler_zyz, so3_correlation_grid, So3Grid};
 pub use spherical_harmonics::{
     dh_weights, grid_phi, grid_theta, normalized_legendre, sh_analysis, sh_evaluate, sh_synthesis, ShCoefficients,
 };
@@ -304,7 +304,7 @@ fn candidates_from_coefficients(
         }
     }
     if opts.refine {
-        let mut refiner = refine::Refiner { f, g, rec: wigner::WignerRecurrence::new(grid.bandwidth), evaluations: 0 };
+        let mut refiner = refine::Refiner { evaluator: so3_correlation::CorrelationEvaluator::new(f, g)?, evaluations: 0 };
         let h0 = 0.5 * std::f64::consts::PI / grid.bandwidth as f64;
         let total = chosen.len();
         for (idx, cand) in chosen.iter_mut().enumerate() {

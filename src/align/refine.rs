@@ -9,9 +9,7 @@
 
 use glam::DQuat;
 
-use super::so3_correlation::{correlation_at_euler_unchecked, matrix_to_euler_zyz};
-use super::spherical_harmonics::ShCoefficients;
-use super::wigner::WignerRecurrence;
+use super::so3_correlation::CorrelationEvaluator;
 use crate::math::{Mat3, Vec3};
 
 /// `exp([w]_x) r`.
@@ -19,18 +17,15 @@ pub(crate) fn perturb(r: Mat3, w: Vec3) -> Mat3 {
     Mat3::from_quat(DQuat::from_scaled_axis(w)) * r
 }
 
-pub(crate) struct Refiner<'a> {
-    pub f: &'a [ShCoefficients],
-    pub g: &'a [ShCoefficients],
-    pub rec: WignerRecurrence,
+pub(crate) struct Refiner {
+    pub evaluator: CorrelationEvaluator,
     pub evaluations: usize,
 }
 
-impl Refiner<'_> {
+impl Refiner {
     pub fn eval(&mut self, r: Mat3) -> f64 {
         self.evaluations += 1;
-        let (a, b, c) = matrix_to_euler_zyz(r);
-        correlation_at_euler_unchecked(self.f, self.g, &self.rec, a, b, c)
+        self.evaluator.evaluate(r)
     }
 
     /// Refines `r0` (correlation `c0`) starting with step `h0` (radians) until the step is below `h_min`

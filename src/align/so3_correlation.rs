@@ -197,52 +197,100 @@ pub fn so3_correlation_grid(f: &[ShCoefficients], g: &[ShCoefficients], progress
 }
 
 /// The correlation `C(R) = sum_channels int f(x) g(R^{-1} x) dA` at one rotation (O(B^3), exact to rounding
-/// for the given coefficients).
+/// for the given coefficients). For many rotations of the same pair, [`CorrelationEvaluator`] is faster.
 ///
 /// # Errors
 /// [`Error::InvalidOption`] for mismatched channels or bandwidths.
 pub fn correlation_at(f: &[ShCoefficients], g: &[ShCoefficients], r: Mat3) -> Result<f64> {
-    let b = check_pair(f, g)?;
-    let (alpha, beta, gamma) = matrix_to_euler_zyz(r);
-    Ok(correlation_at_euler_unchecked(f, g, &WignerRecurrence::new(b), alpha, beta, gamma))
+    Ok(CorrelationEvaluator::new(f, g)?.evaluate(r))
 }
 
-pub(crate) fn correlation_at_euler_unchecked(
-    f: &[ShCoefficients],
-    g: &[ShCoefficients],
-    rec: &WignerRecurrence,
-    alpha: f64,
-    beta: f64,
-    gamma: f64,
-) -> f64 {
-    let b = f[0].bandwidth;
-    let ea: Vec<Complex64> = (0..b).map(|m| Complex64::from_polar(1.0, m as f64 * alpha)).collect();
-    let eg: Vec<Complex64> = (0..2 * b - 1)
-        .map(|k| Complex64::from_polar(1.0, (k as f64 - (b as f64 - 1.0)) * gamma))
-        .collect();
-    let cb = beta.cos();
-    let ln_c = (0.5 * beta).cos().abs().ln();
-    let ln_s = (0.5 * beta).sin().abs().ln();
-    let bi = b as i64;
-    let mut total = 0.0;
-    for m in 0..bi {
-        for n in -(bi - 1)..bi {
-            if m == 0 && n < 0 {
-                continue;
-            }
-            let mut acc = Complex64::new(0.0, 0.0);
-            rec.run_scalar(m, n, cb, ln_c, ln_s, |l, d| {
-                let (im_, in_) = (ShCoefficients::index(l, m), ShCoefficients::index(l, n));
-                let mut c = Complex64::new(0.0, 0.0);
-                for (fc, gc) in f.iter().zip(g) {
-                    c += fc.coeffs[im_] * gc.coeffs[in_].conj();
+#[derive(Clone, Copy, Debug)]
+struct Step {
+    /// `sum_channels f_lm conj(g_ln)`.
+    c: Complex64,
+    /// Transition `l -> l + 1`: `d^{l+1} = (a1 cos beta - a0) d^l - b d^{l-1}`.
+    a1: f64,
+    a0: f64,
+    b: f64,
+}
+
+/// Evaluates the correlation of one pair of coefficient sets at arbitrary rotations, with the products
+/// `f_lm conj(g_ln)` and the Wigner recurrence coefficients tabulated once (about `40 * 2B^3/3` bytes,
+/// 7 MB at B = 64).
+#[derive(Clone, Debug)]
+pub struct CorrelationEvaluator {
+    bandwidth: usize,
+    /// Per half-plane pair: `(m, n, seed parameters, first step index)`.
+    pairs: Vec<(i64, i64, (f64, f64, i64, i64), usize)>,
+    steps: Vec<Step>,
+}
+
+impl CorrelationEvaluator {
+    /// Tabulates the pair `f` (one set per channel) and `g` (same count and bandwidth).
+    ///
+    /// # Errors
+    /// [`Error::InvalidOption`] for mismatched channels or bandwidths.
+    pub fn new(f: &[ShCoefficients], g: &[ShCoefficients]) -> Result<Self> {
+        let b = check_pair(f, g)?;
+        let rec = WignerRecurrence::new(b);
+        let bi = b as i64;
+        let mut pairs = Vec::with_capacity(b * (2 * b - 1));
+        let mut steps = Vec::with_capacity(2 * b * b * b / 3 + b * b);
+        for m in 0..bi {
+            for n in -(bi - 1)..bi {
+                if m == 0 && n < 0 {
+                    continue;
                 }
-                acc += c * d;
-            });
-            let ph = ea[m as usize] * eg[(n + bi - 1) as usize];
-            let v = acc.re * ph.re - acc.im * ph.im;
+                pairs.push((m, n, rec.seed_params(m, n), steps.len()));
+                let l0 = m.unsigned_abs().max(n.unsigned_abs()) as usize;
+                for l in l0..b {
+                    let (im_, in_) = (ShCoefficients::index(l, m), ShCoefficients::index(l, n));
+                    let mut c = Complex64::new(0.0, 0.0);
+                    for (fc, gc) in f.iter().zip(g) {
+                        c += fc.coeffs[im_] * gc.coeffs[in_].conj();
+                    }
+                    let (a1, a0, bb) = if l + 1 < b { rec.transition(l, m, n) } else { (0.0, 0.0, 0.0) };
+                    steps.push(Step { c, a1, a0, b: bb });
+                }
+            }
+        }
+        Ok(CorrelationEvaluator { bandwidth: b, pairs, steps })
+    }
+
+    /// `C(R)` at the rotation `r`.
+    pub fn evaluate(&self, r: Mat3) -> f64 {
+        let (alpha, beta, gamma) = matrix_to_euler_zyz(r);
+        self.evaluate_euler(alpha, beta, gamma)
+    }
+
+    /// `C` at ZYZ Euler angles (radians).
+    pub fn evaluate_euler(&self, alpha: f64, beta: f64, gamma: f64) -> f64 {
+        let b = self.bandwidth;
+        let ea: Vec<Complex64> = (0..b).map(|m| Complex64::from_polar(1.0, m as f64 * alpha)).collect();
+        let eg: Vec<Complex64> = (0..2 * b - 1)
+            .map(|k| Complex64::from_polar(1.0, (k as f64 - (b as f64 - 1.0)) * gamma))
+            .collect();
+        let cb = beta.cos();
+        let ln_c = (0.5 * beta).cos().abs().ln();
+        let ln_s = (0.5 * beta).sin().abs().ln();
+        let mut total = 0.0;
+        for (idx, &(m, n, seed, start)) in self.pairs.iter().enumerate() {
+            let end = self.pairs.get(idx + 1).map_or(self.steps.len(), |p| p.3);
+            let mut d = WignerRecurrence::seed_value(seed, ln_c, ln_s);
+            let mut prev = 0.0;
+            let (mut re, mut im) = (0.0, 0.0);
+            for s in &self.steps[start..end] {
+                re += s.c.re * d;
+                im += s.c.im * d;
+                let next = (s.a1 * cb - s.a0) * d - s.b * prev;
+                prev = d;
+                d = next;
+            }
+            let ph = ea[m as usize] * eg[(n + b as i64 - 1) as usize];
+            let v = re * ph.re - im * ph.im;
             total += if m == 0 && n == 0 { v } else { 2.0 * v };
         }
+        total
     }
-    total
 }

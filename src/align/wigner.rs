@@ -66,7 +66,7 @@ impl WignerRecurrence {
     /// Seed parameters `(log of sqrt binomial, sign, power of cos(beta/2), power of sin(beta/2))` of
     /// `d^{l0}_{mn}` for `l0 = max(|m|, |n|)`.
     #[inline]
-    fn seed_params(&self, m: i64, n: i64) -> (f64, f64, i64, i64) {
+    pub(crate) fn seed_params(&self, m: i64, n: i64) -> (f64, f64, i64, i64) {
         let l = m.abs().max(n.abs());
         let (k, a, b, negative) = if m == l {
             (n, l + n, l - n, (l - n) % 2 != 0)
@@ -84,10 +84,27 @@ impl WignerRecurrence {
     }
 
     #[inline]
-    fn seed_value((lb, sign, a, b): (f64, f64, i64, i64), ln_c: f64, ln_s: f64) -> f64 {
+    pub(crate) fn seed_value((lb, sign, a, b): (f64, f64, i64, i64), ln_c: f64, ln_s: f64) -> f64 {
         let ta = if a == 0 { 0.0 } else { a as f64 * ln_c };
         let tb = if b == 0 { 0.0 } else { b as f64 * ln_s };
         sign * (lb + ta + tb).exp()
+    }
+
+    /// Transition coefficients `(a1, a0, b)` of `d^{l+1} = (a1 cos beta - a0) d^l - b d^{l-1}` for `(m, n)`.
+    #[inline]
+    pub(crate) fn transition(&self, l: usize, m: i64, n: i64) -> (f64, f64, f64) {
+        if l == 0 {
+            return (1.0, 0.0, 0.0);
+        }
+        let (am, an) = (m.unsigned_abs() as usize, n.unsigned_abs() as usize);
+        let w = self.bandwidth + 1;
+        let lf = l as f64;
+        let q = self.sq[(l + 1) * w + am] * self.sq[(l + 1) * w + an];
+        let inv = 1.0 / (lf * q);
+        let a1 = (2.0 * lf + 1.0) * lf * (lf + 1.0) * inv;
+        let a0 = (2.0 * lf + 1.0) * (m * n) as f64 * inv;
+        let b = (lf + 1.0) * self.sq[l * w + am] * self.sq[l * w + an] * inv;
+        (a1, a0, b)
     }
 
     /// `d^{l0}_{mn}(beta_j)` for `l0 = max(|m|, |n|)` into `out`.
@@ -129,39 +146,6 @@ impl WignerRecurrence {
                 *p = a * (x - c) * d - bcoef * *p;
             }
             std::mem::swap(&mut cur, &mut prev);
-            visit(l + 1, cur);
-        }
-    }
-}
-
-impl WignerRecurrence {
-    /// Scalar version of [`WignerRecurrence::run`] for one beta (`cos beta`, `ln cos(beta/2)`,
-    /// `ln sin(beta/2)`), calling `visit(l, d^l_{mn}(beta))`.
-    #[inline]
-    pub fn run_scalar(&self, m: i64, n: i64, cb: f64, ln_c: f64, ln_s: f64, mut visit: impl FnMut(usize, f64)) {
-        let l0 = m.unsigned_abs().max(n.unsigned_abs()) as usize;
-        if l0 >= self.bandwidth {
-            return;
-        }
-        let mut cur = Self::seed_value(self.seed_params(m, n), ln_c, ln_s);
-        let mut prev = 0.0;
-        visit(l0, cur);
-        let (am, an) = (m.unsigned_abs() as usize, n.unsigned_abs() as usize);
-        let w = self.bandwidth + 1;
-        let mn = (m * n) as f64;
-        for l in l0..self.bandwidth - 1 {
-            let next = if l == 0 {
-                cb * cur
-            } else {
-                let lf = l as f64;
-                let q = self.sq[(l + 1) * w + am] * self.sq[(l + 1) * w + an];
-                let inv = 1.0 / (lf * q);
-                let a = (2.0 * lf + 1.0) * (lf * (lf + 1.0) * cb - mn) * inv;
-                let b = (lf + 1.0) * self.sq[l * w + am] * self.sq[l * w + an] * inv;
-                a * cur - b * prev
-            };
-            prev = cur;
-            cur = next;
             visit(l + 1, cur);
         }
     }
