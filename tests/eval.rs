@@ -275,24 +275,8 @@ fn nid_is_zero_for_similar_shapes_and_positive_for_stretched() {
 fn sumner_cat_pair_if_present() {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/sumner/");
     let read = |name: &str| -> Option<TriMesh> {
-        let text = std::fs::read_to_string(format!("{dir}{name}")).ok()?;
-        let mut positions = Vec::new();
-        let mut faces = Vec::new();
-        for line in text.lines() {
-            let mut it = line.split_whitespace();
-            match it.next() {
-                Some("v") => {
-                    let c: Vec<f64> = it.take(3).filter_map(|x| x.parse().ok()).collect();
-                    positions.push(Vec3::new(c[0], c[1], c[2]));
-                }
-                Some("f") => {
-                    let c: Vec<usize> = it.take(3).filter_map(|x| x.split('/').next()?.parse().ok()).collect();
-                    faces.push([c[0] - 1, c[1] - 1, c[2] - 1]);
-                }
-                _ => {}
-            }
-        }
-        Some(TriMesh::new(positions, faces))
+        let path = format!("{dir}{name}");
+        cubecorr::mesh::io::read_mesh_file(std::path::Path::new(&path), &Default::default()).ok().map(|m| m.mesh)
     };
     let (Some(a), Some(b)) = (read("cat-01.obj"), read("cat-02.obj")) else {
         println!("skipping: Sumner cat meshes not found under {dir}");

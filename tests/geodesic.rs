@@ -297,3 +297,31 @@ fn distances_scale_with_the_mesh() {
         assert!((a * 1e3 - b).abs() <= 1e-6 * b.max(1.0), "{a} vs {b}");
     }
 }
+
+#[test]
+fn accuracy_by_distance_from_the_source() {
+    // Mean relative error in rings of one mean edge length h around a source on the 10242-vertex sphere.
+    // Bounds: heat method < 20% within the first ring, < 3% beyond 4h; fast marching < 0.5% everywhere.
+    let mesh = icosphere(5);
+    let geo = HeatGeodesics::new(&mesh, &HeatOptions::default()).unwrap();
+    let h = mesh.mean_edge_length();
+    let s = 1000;
+    let d = geo.distances_from(&[s]).unwrap();
+    let fm = fast_marching_distances(&mesh, &[s]).unwrap();
+    let exact = great_circle(&mesh, s);
+    for k in 0..10 {
+        let (lo, hi) = (k as f64 * h, (k + 1) as f64 * h);
+        let (mut eh, mut ef, mut count) = (0.0, 0.0, 0usize);
+        for v in 0..mesh.vertex_count() {
+            if v != s && exact[v] > lo && exact[v] <= hi {
+                eh += (d[v] - exact[v]).abs() / exact[v];
+                ef += (fm[v] - exact[v]).abs() / exact[v];
+                count += 1;
+            }
+        }
+        let (eh, ef) = (eh / count as f64, ef / count as f64);
+        println!("distance ({k}h, {}h]: {count} vertices, heat {:.3}%, fast marching {:.3}%", k + 1, 100.0 * eh, 100.0 * ef);
+        assert!(eh < if k == 0 { 0.20 } else if k < 4 { 0.10 } else { 0.03 }, "ring {k}: heat {eh}");
+        assert!(ef < 0.005, "ring {k}: fast marching {ef}");
+    }
+}

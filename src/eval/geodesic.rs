@@ -17,11 +17,14 @@
 //! `sum_i b_i = 0`) plus a negligible `1e-12`-relative mass regularisation that keeps factorisation defined on
 //! any further connected components.
 //!
-//! Accuracy (measured in `tests/geodesic.rs`, `t = mean_edge_length^2`, lumped mass): on unit icospheres the
-//! mean relative error against the great-circle distance is about 1-2% and falls with resolution; on a
-//! flat irregular patch about 1% against the Euclidean distance. The largest relative errors are next to the
-//! source (a few edge lengths), where the heat method smooths the cone tip. Not exactly symmetric:
-//! `d(a, b)` and `d(b, a)` agree to about 1% of the distance.
+//! Accuracy (measured in `tests/geodesic.rs`, `t = mean_edge_length^2`, lumped mass; relative error
+//! `|d - d_exact| / d_exact`): unit icospheres with 642 / 2562 / 10242 vertices, mean 1.85% / 1.10% / 0.71%
+//! against the great-circle distance, largest beyond 5 edge lengths from the source about 3%; a flat jittered
+//! 41 x 41 patch, mean 1.6%, largest beyond 5 edges 4.0% (Neumann boundary). The heat method is too short next
+//! to the source: about 15% at one edge, 6% at 1-2 edges, 2% at 4-5 edges (10242-vertex sphere), and on
+//! regular grids 4-5% short along the grid axes at any distance. Not exactly symmetric: `d(a, b)` and
+//! `d(b, a)` agree to 0.6% of the distance (2562-vertex sphere). [`super::FastMarchingGeodesics`] is more
+//! accurate at short range on well-shaped meshes (0.3% mean on the 2562-vertex sphere).
 //!
 //! # References
 //! K. Crane, C. Weischedel, M. Wardetzky, "Geodesics in Heat: A New Approach to Computing Distance Based on
