@@ -106,6 +106,8 @@ fn read_ascii(bytes: &[u8], opts: &ReadOptions) -> Result<Raw> {
                 if facet.is_some() {
                     return Err(perr(NAME, Some(line), "'facet' before the previous 'endfacet'"));
                 }
+                // The face limit first, so that a file over it is reported as too many faces.
+                check_limit("faces", faces.len() as u64 + 1, opts.max_faces)?;
                 facet = Some((line, Vec::with_capacity(3)));
                 // Optional "normal nx ny nz" (ignored).
                 let mut peek = t.clone();
@@ -128,7 +130,7 @@ fn read_ascii(bytes: &[u8], opts: &ReadOptions) -> Result<Raw> {
                 let x = number(&mut t, "a vertex")?;
                 let y = number(&mut t, "a vertex")?;
                 let z = number(&mut t, "a vertex")?;
-                check_limit("vertices", positions.len() as u64 + 1, opts.max_faces.saturating_mul(3))?;
+                check_limit("facet corners (3 x max_faces)", positions.len() as u64 + 1, opts.max_faces.saturating_mul(3))?;
                 corners.push(positions.len());
                 positions.push(Vec3::new(x, y, z));
             }
