@@ -194,6 +194,9 @@ impl GpuContext {
     /// # Errors
     /// [`Error::Gpu`] naming the loss reason or the uncaptured error.
     pub fn check_alive(&self) -> Result<()> {
+        // Natively, device-lost callbacks run during polls: flush them (non-blocking).
+        #[cfg(not(target_arch = "wasm32"))]
+        let _ = self.device.poll(wgpu::PollType::Poll);
         if let Some(reason) = lock(&self.lost).clone() {
             return Err(Error::Gpu(format!("device lost ({reason})")));
         }
@@ -343,7 +346,10 @@ impl ErrorScopes {
                 wgpu::Error::Validation { .. } => "validation error",
                 wgpu::Error::Internal { .. } => "internal error",
             };
-            return Err(Error::Gpu(format!("{context}: {kind}: {e}")));
+            // One line for the CLI and the browser: wgpu's descriptions span several lines.
+            let text = e.to_string();
+            let lines: Vec<&str> = text.lines().map(str::trim).filter(|l| !l.is_empty() && *l != "Validation Error" && *l != "Caused by:").collect();
+            return Err(Error::Gpu(format!("{context}: {kind}: {}", lines.join(" | "))));
         }
         Ok(())
     }

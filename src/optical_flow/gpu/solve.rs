@@ -1,7 +1,5 @@
 //! The GPU command sequence of [`crate::optical_flow::solve_flow`], and one-dispatch runs of each kernel.
 
-use wgpu::util::DeviceExt;
-
 use super::context::{ErrorScopes, GpuContext, Pipelines};
 use crate::error::{Error, Result};
 use crate::optical_flow::cpu::WORKGROUP_SIZE;
@@ -99,20 +97,28 @@ impl<'a> Recorder<'a> {
     }
 
     fn uniform<T: bytemuck::Pod>(&mut self, label: &str, value: &T) -> wgpu::Buffer {
-        let bytes = bytemuck::bytes_of(value);
+        self.uniform_bytes(label, bytemuck::bytes_of(value))
+    }
+
+    fn uniform_bytes(&mut self, label: &str, bytes: &[u8]) -> wgpu::Buffer {
         self.uploaded += bytes.len() as u64;
-        self.ctx.device().create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents: bytes, usage: wgpu::BufferUsages::UNIFORM })
+        let buffer = self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: bytes.len() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        self.ctx.queue().write_buffer(&buffer, 0, bytes);
+        buffer
     }
 
     fn storage_init(&mut self, label: &str, data: &[f32]) -> Result<wgpu::Buffer> {
         let bytes: &[u8] = bytemuck::cast_slice(data);
         self.ctx.check_storage_size(label, bytes.len() as u64)?;
+        let buffer = self.storage(label, data.len())?;
         self.uploaded += bytes.len() as u64;
-        Ok(self.ctx.device().create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some(label),
-            contents: bytes,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
-        }))
+        self.ctx.queue().write_buffer(&buffer, 0, bytes);
+        Ok(buffer)
     }
 
     fn storage(&mut self, label: &str, len: usize) -> Result<wgpu::Buffer> {
@@ -163,7 +169,7 @@ async fn run_single(
     let mut rec = Recorder::new(ctx);
     rec.check_groups(wg[0], wg[1], wg[2])?;
     let scope = ErrorScopes::push(ctx.device());
-    let params = ctx.device().create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("params"), contents: uniform, usage: wgpu::BufferUsages::UNIFORM });
+    let params = rec.uniform_bytes("params", uniform);
     let mut in_bufs = Vec::with_capacity(inputs.len());
     for data in inputs {
         in_bufs.push(rec.storage_init("kernel input", data)?);
