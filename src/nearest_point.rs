@@ -433,7 +433,7 @@ pub(crate) fn closest_point_triangle(p: Vec3, a: Vec3, b: Vec3, c: Vec3) -> ([f6
     let den = va + vb + vc;
     // Relative test: den is |ab x ac|^2; treat tiny values (sliver / collinear) as degenerate.
     let scale = ab.length_squared() * ac.length_squared();
-    if !(den > 1e-14 * scale) || !den.is_finite() {
+    if den.is_nan() || den <= 1e-14 * scale || !den.is_finite() {
         return closest_point_degenerate(p, a, b, c);
     }
     let v = vb / den;

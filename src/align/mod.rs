@@ -233,7 +233,7 @@ fn signal_coefficients(
         c.low_pass(opts.low_pass_time);
         let norm = c.norm();
         let scale = grid.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        if !(norm > 1e-12 * scale.max(f64::MIN_POSITIVE)) {
+        if norm.is_nan() || norm <= 1e-12 * scale.max(f64::MIN_POSITIVE) {
             return Err(Error::InvalidOption {
                 name,
                 message: format!("channel {k} is constant on the sphere (nothing to align)"),

@@ -205,6 +205,9 @@ pub fn correlation_at(f: &[ShCoefficients], g: &[ShCoefficients], r: Mat3) -> Re
     Ok(CorrelationEvaluator::new(f, g)?.evaluate(r))
 }
 
+/// `(m, n, seed parameters, first step index)` of one half-plane pair.
+type PairEntry = (i64, i64, (f64, f64, i64, i64), usize);
+
 #[derive(Clone, Copy, Debug)]
 struct Step {
     /// `sum_channels f_lm conj(g_ln)`.
@@ -222,7 +225,7 @@ struct Step {
 pub struct CorrelationEvaluator {
     bandwidth: usize,
     /// Per half-plane pair: `(m, n, seed parameters, first step index)`.
-    pairs: Vec<(i64, i64, (f64, f64, i64, i64), usize)>,
+    pairs: Vec<PairEntry>,
     steps: Vec<Step>,
 }
 
