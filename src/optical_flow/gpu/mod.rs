@@ -25,7 +25,7 @@
 mod context;
 mod solve;
 
-pub use context::GpuContext;
+pub use context::{GpuContext, DEFAULT_POLL_TIMEOUT};
 pub use solve::{
     downsample_step, gradient_step, horn_schunck_step, solve_flow_gpu, solve_flow_gpu_with_stats, upsample_flow_step, warp_step,
     GpuLevelStats, GpuSolveStats,
