@@ -208,8 +208,9 @@ fn every_corpus_file_truncated_fails_cleanly_or_reads_a_prefix() {
 fn wrong_magic_is_refused() {
     for (label, format, bytes) in wrong_magic() {
         let forced = read_caught(&bytes, Some(format), &ReadOptions::default());
-        // A parse error, or TooLarge when a spoiled ASCII STL is taken for a binary one whose count is text.
-        assert!(matches!(forced, Err(Error::Parse { .. } | Error::TooLarge { .. })), "{label} forced: {forced:?}");
+        // A parse error (a spoiled ASCII STL is read as binary: its "count" is text, far beyond the size; that
+        // is a truncation, not TooLarge).
+        assert!(matches!(forced, Err(Error::Parse { .. })), "{label} forced: {forced:?}");
         // Sniffing must not find a valid mesh either (it may pick another reader, which must then fail).
         let sniffed = read_caught(&bytes, None, &ReadOptions::default());
         assert!(sniffed.is_err(), "{label} sniffed: {sniffed:?}");

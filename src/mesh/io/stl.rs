@@ -41,7 +41,6 @@ fn read_binary(bytes: &[u8], opts: &ReadOptions) -> Result<Raw> {
     let n = binary_count(bytes).ok_or_else(|| {
         perr(NAME, None, format!("binary STL needs an 84-byte header, the file has {} bytes", bytes.len()))
     })?;
-    check_limit("faces", n, opts.max_faces)?;
     let need = 84 + 50 * n;
     if (bytes.len() as u64) < need {
         return Err(perr(
@@ -53,6 +52,9 @@ fn read_binary(bytes: &[u8], opts: &ReadOptions) -> Result<Raw> {
             ),
         ));
     }
+    // After the size check, so that a file that is not an STL at all (random bytes) is reported as such
+    // rather than as too large.
+    check_limit("faces", n, opts.max_faces)?;
     let n = n as usize; // <= max_faces
     let mut positions = Vec::with_capacity(3 * n);
     let mut faces = Vec::with_capacity(n);
