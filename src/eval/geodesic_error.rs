@@ -16,6 +16,7 @@
 //! only those source vertices are evaluated).
 
 use crate::error::{Error, Result};
+use crate::mesh::io::read_vts;
 use crate::mesh::TriMesh;
 use crate::nearest_point::SurfacePoint;
 use crate::progress::Progress;
@@ -36,28 +37,6 @@ pub enum GroundTruth {
     },
 }
 
-/// Parses a `.vts` file: one 1-based vertex index per line (blank lines and extra columns after the first
-/// whitespace-separated field ignored). Returns 0-based indices.
-///
-/// # Errors
-/// [`Error::Parse`] (format "VTS", with the line) for a field that is not a positive integer.
-pub fn parse_vts(text: &str) -> Result<Vec<usize>> {
-    let mut out = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        let Some(field) = line.split_whitespace().next() else { continue };
-        let v: usize = field.parse().map_err(|_| Error::Parse {
-            format: "VTS",
-            line: Some(i + 1),
-            message: format!("expected a 1-based vertex index, found {field:?}"),
-        })?;
-        if v == 0 {
-            return Err(Error::Parse { format: "VTS", line: Some(i + 1), message: "vertex index 0 in a 1-based file".into() });
-        }
-        out.push(v - 1);
-    }
-    Ok(out)
-}
-
 impl GroundTruth {
     /// Ground truth from the text of two `.vts` files (line `k` of `source_vts` corresponds to line `k` of
     /// `target_vts`).
@@ -65,8 +44,8 @@ impl GroundTruth {
     /// # Errors
     /// [`Error::Parse`] for a bad line; [`Error::InvalidOption`] when the files have different line counts.
     pub fn from_vts(source_vts: &str, target_vts: &str) -> Result<Self> {
-        let src = parse_vts(source_vts)?;
-        let tgt = parse_vts(target_vts)?;
+        let src = read_vts(source_vts.as_bytes())?;
+        let tgt = read_vts(target_vts.as_bytes())?;
         if src.len() != tgt.len() {
             return Err(Error::InvalidOption {
                 name: "ground truth",
@@ -312,9 +291,8 @@ mod tests {
 
     #[test]
     fn vts_parsing() {
-        assert_eq!(parse_vts("1\n5\n\n3 extra\n").unwrap(), vec![0, 4, 2]);
-        assert!(matches!(parse_vts("1\n0\n"), Err(Error::Parse { line: Some(2), .. })));
-        assert!(parse_vts("x\n").is_err());
+        assert_eq!(GroundTruth::from_vts("1\n5\n", "2\n3\n").unwrap(), GroundTruth::Pairs { src: vec![0, 4], tgt: vec![1, 2] });
+        assert!(matches!(GroundTruth::from_vts("1\n0\n", "1\n2\n"), Err(Error::Parse { line: Some(2), .. })));
         assert!(GroundTruth::from_vts("1\n2\n", "1\n").is_err());
     }
 

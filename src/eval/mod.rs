@@ -39,7 +39,7 @@ pub use cqc::{cqc_csv, cqc_curve, cqc_svg, summarize, ErrorSummary, CQC_MAX_R};
 pub use geodesic::{GeodesicSolver, HeatGeodesics, HeatOptions};
 pub use geodesic_error::{
     evaluate_point_map, evaluate_vertex_map, normalized_geodesic_errors, normalized_geodesic_errors_at_points,
-    normalized_geodesic_errors_with_progress, parse_vts, GroundTruth, MapErrors,
+    normalized_geodesic_errors_with_progress, GroundTruth, MapErrors,
 };
 pub use graph_geodesic::{dijkstra_distances, fast_marching_distances, FastMarchingGeodesics};
 pub use nid::{nid, NidOptions};

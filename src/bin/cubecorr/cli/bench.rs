@@ -11,7 +11,6 @@ use std::path::{Path, PathBuf};
 
 use cubecorr::eval::{GroundTruth, HeatGeodesics, HeatOptions};
 use cubecorr::evaluate::evaluate_forward_with;
-use cubecorr::mesh::io::read_vts;
 use cubecorr::pipeline::{match_prepared, prepare, Grid, MatchOptions, PreparedShape};
 use cubecorr::{Progress, Result, TriMesh};
 
@@ -203,8 +202,8 @@ fn run_pair(
     let truth = match &pair.truth {
         GroundTruthSpec::Identity => GroundTruth::Identity,
         GroundTruthSpec::Vts(a, b) => {
-            let rd = |p: &PathBuf| std::fs::read(p).map_err(|e| format!("{}: {e}", p.display())).and_then(|b| read_vts(&b).map_err(|e| e.to_string()));
-            GroundTruth::Pairs { src: rd(a)?, tgt: rd(b)? }
+            let rd = |p: &PathBuf| std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()));
+            GroundTruth::from_vts(&rd(a)?, &rd(b)?).map_err(|e| e.to_string())?
         }
     };
     let target_mesh: &TriMesh = &tgt.mesh;

@@ -5,7 +5,6 @@ use std::path::{Path, PathBuf};
 use cubecorr::eval::{border_vertices, cqc_csv, cqc_svg, ErrorSummary, GroundTruth, SEED_BORDER_MARGIN};
 use cubecorr::evaluate::{evaluate_forward, Evaluation};
 use cubecorr::math::Vec3;
-use cubecorr::mesh::io::read_vts;
 use cubecorr::nearest_point::SurfacePoint;
 use cubecorr::{Error, Progress, Result};
 
@@ -74,12 +73,7 @@ pub fn ground_truth(spec: &str) -> Result<GroundTruth> {
         name: "--gt",
         message: format!("expected `identity` or `A.vts:B.vts`, got `{spec}`"),
     })?;
-    let src = read_vts(&std::fs::read(a)?)?;
-    let tgt = read_vts(&std::fs::read(b)?)?;
-    if src.len() != tgt.len() {
-        return Err(Error::InvalidOption { name: "--gt", message: format!("{a} has {} entries, {b} has {}", src.len(), tgt.len()) });
-    }
-    Ok(GroundTruth::Pairs { src, tgt })
+    GroundTruth::from_vts(&std::fs::read_to_string(a)?, &std::fs::read_to_string(b)?)
 }
 
 /// Border flags (#Vs) from the rotated source sphere.
