@@ -261,7 +261,7 @@ fn basis_tmul(v: &[f64], n: usize, cols: usize, x: &[f64], c: &mut [f64]) {
     let vm = MatRef::from_column_major_slice(&v[..n * cols], n, cols);
     let xm = MatRef::from_column_major_slice(x, n, 1);
     let cm = MatMut::from_column_major_slice_mut(&mut c[..cols], cols, 1);
-    matmul(cm, Accum::Replace, vm.transpose(), xm, 1.0, Par::Seq);
+    matmul(cm, Accum::Replace, vm.transpose(), xm, 1.0, gemm_par());
 }
 
 /// `x -= V c` for the first `cols` columns of `v`.
@@ -269,20 +269,19 @@ fn basis_sub(v: &[f64], n: usize, cols: usize, c: &[f64], x: &mut [f64]) {
     let vm = MatRef::from_column_major_slice(&v[..n * cols], n, cols);
     let cm = MatRef::from_column_major_slice(&c[..cols], cols, 1);
     let xm = MatMut::from_column_major_slice_mut(x, n, 1);
-    matmul(xm, Accum::Add, vm, cm, -1.0, Par::Seq);
+    matmul(xm, Accum::Add, vm, cm, -1.0, gemm_par());
 }
 
-/// `y = A x` for a CSC matrix (any shape; `x` has `ncols` entries, `y` has `nrows`).
+/// `y = A x` for a symmetric CSC matrix (full storage): column `c` of `A` is row `c`, so each output is a
+/// gather-dot over one column (no scatter; faster than the general CSC product).
 fn csc_mul(a: &CscMatrix<f64>, x: &[f64], y: &mut [f64]) {
-    y.iter_mut().for_each(|v| *v = 0.0);
     let (offsets, rows, vals) = a.csc_data();
-    for (c, xc) in x.iter().enumerate() {
-        if *xc == 0.0 {
-            continue;
-        }
+    for (c, yc) in y.iter_mut().enumerate() {
+        let mut acc = 0.0;
         for idx in offsets[c]..offsets[c + 1] {
-            y[rows[idx]] += vals[idx] * xc;
+            acc += vals[idx] * x[rows[idx]];
         }
+        *yc = acc;
     }
 }
 
@@ -556,11 +555,22 @@ pub fn lanczos_shift_invert<O: ShiftInvertOperator + ?Sized>(
         deflation_rounds += 1;
         let nlock = theta.len();
         let room = n - nlock;
-        let nev2 = (nev / 10).clamp(4, 16).min(room);
+        let nev2 = 4.min(room);
         let m2 = (2 * nev2 + 20).min(room);
-        let extra = thick_restart_run(op, &vectors, nlock, nev2, m2, opts, &mut rng, &mut stats, progress, (0.9, 0.09))?;
         let cut = theta[nev - 1];
-        let found = extra.theta.iter().take_while(|&&t| t > cut * (1.0 + 1e-9)).count();
+        let above = |th: &[f64]| th.iter().take_while(|&&t| t > cut * (1.0 + 1e-9)).count();
+        // Detection at a loose tolerance: Ritz values are lower bounds of the deflated operator's
+        // eigenvalues, so any Ritz value above the cut proves a missed pair; absence is accepted once the
+        // top Ritz values have converged to 1e-6.
+        let loose = LanczosOptions { tolerance: opts.tolerance.max(1e-6), ..opts.clone() };
+        let probe = thick_restart_run(op, &vectors, nlock, nev2, m2, &loose, &mut rng, &mut stats, progress, (0.9, 0.09))?;
+        if above(&probe.theta) == 0 {
+            break;
+        }
+        drop(probe);
+        // Something was missed: compute it at the requested tolerance.
+        let extra = thick_restart_run(op, &vectors, nlock, nev2, m2, opts, &mut rng, &mut stats, progress, (0.9, 0.09))?;
+        let found = above(&extra.theta);
         if found == 0 {
             break;
         }
