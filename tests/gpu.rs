@@ -234,7 +234,7 @@ fn smooth_pair(width: u32, height: u32, faces: u32, channels: u32, seed: u64) ->
     let mut d1 = vec![0.0f32; n];
     for f in 0..faces {
         for k in 0..channels {
-            let (a, b, c, ph) = (rng.uniform(0.1, 0.4), rng.uniform(0.1, 0.4), rng.uniform(0.05, 0.2), rng.uniform(0.0, 6.28));
+            let (a, b, c, ph) = (rng.uniform(0.1, 0.4), rng.uniform(0.1, 0.4), rng.uniform(0.05, 0.2), rng.uniform(0.0, std::f32::consts::TAU));
             for y in 0..height {
                 for x in 0..width {
                     let (xf, yf) = (x as f32, y as f32);

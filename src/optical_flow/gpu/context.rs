@@ -340,7 +340,7 @@ impl ErrorScopes {
         let validation = self.validation.pop();
         let oom = self.oom.pop();
         let errors = [validation.await, oom.await, internal.await];
-        for e in errors.into_iter().flatten() {
+        if let Some(e) = errors.into_iter().flatten().next() {
             let kind = match &e {
                 wgpu::Error::OutOfMemory { .. } => "out of GPU memory",
                 wgpu::Error::Validation { .. } => "validation error",

@@ -43,7 +43,7 @@ fn invalid(name: &'static str, message: String) -> Error {
 fn count(factors: &[u32]) -> Result<usize> {
     let mut n: u64 = 1;
     for &f in factors {
-        n = n.checked_mul(f as u64).ok_or_else(|| Error::TooLarge { what: "GPU buffer elements", actual: u64::MAX, limit: usize::MAX as u64 })?;
+        n = n.checked_mul(f as u64).ok_or(Error::TooLarge { what: "GPU buffer elements", actual: u64::MAX, limit: usize::MAX as u64 })?;
     }
     usize::try_from(n).map_err(|_| Error::TooLarge { what: "GPU buffer elements", actual: n, limit: usize::MAX as u64 })
 }
@@ -352,7 +352,8 @@ pub async fn solve_flow_gpu_with_stats(
     let n_flow = count(&[faces, 2, fw, fh])?;
     let n_motion = count(&[faces, 5, fw, fh])?;
     let mut rec = Recorder::new(ctx);
-    rec.check_groups(groups(fw), groups(fh), faces.max(count(&[faces, channels])? as u32))?;
+    // The widest z extent: downsampling dispatches faces x channels planes.
+    rec.check_groups(groups(fw), groups(fh), faces.saturating_mul(channels).max(2 * faces))?;
     for (what, n) in [("image stack", n_img), ("flow", n_flow), ("motion tensor", n_motion)] {
         ctx.check_storage_size(what, 4 * n as u64)?;
     }
