@@ -15,6 +15,7 @@ use crate::math::{Mat3, Real, Vec3};
 use crate::mesh::validate;
 use crate::nearest_point::{MeshLocator, SurfacePoint};
 use crate::optical_flow::{self, GridKind, RegistrationOptions};
+use crate::sphere::count_inverted;
 use crate::sphere::{sphere_map, SphereDiagnostics, SphereMapOptions};
 use crate::{Error, Progress, Result, TriMesh};
 
@@ -67,6 +68,22 @@ pub struct MatchOptions {
     pub bandwidth: usize,
     /// Most rotation candidates registered (best kept). Default 4.
     pub max_candidates: usize,
+    /// Horn-Schunck alpha per level, coarse to fine (the last value repeats); empty = `alpha` at every
+    /// level. Default empty.
+    pub alpha_per_level: Vec<f32>,
+    /// Largest vertex step per solve, in mean incident edge lengths on the sphere. Default 1.
+    pub max_step: f64,
+    /// Symmetric advection (source +V/2, target -V/2) instead of moving the source alone. Default true.
+    pub symmetric: bool,
+    /// Jacobi iterations per flow solve. Default 50.
+    pub iterations: usize,
+    /// Per-level channel weights (`[level][channel]`, one weight per HKS time, the last row repeats; empty
+    /// = all 1). Default empty.
+    pub channel_weights: Vec<Vec<f64>>,
+    /// Number of coarse levels on which every rotation candidate is registered before the one with the
+    /// smallest symmetric residual is kept and finished alone (0 or >= the number of levels = register every
+    /// candidate at every level). Default 2.
+    pub selection_levels: usize,
 }
 
 impl Default for MatchOptions {
@@ -85,6 +102,12 @@ impl Default for MatchOptions {
             align_channels: 3,
             bandwidth: al.bandwidth,
             max_candidates: al.max_candidates,
+            alpha_per_level: Vec::new(),
+            max_step: reg.max_step,
+            symmetric: reg.symmetric,
+            iterations: reg.iterations,
+            channel_weights: Vec::new(),
+            selection_levels: 2,
         }
     }
 }
@@ -129,18 +152,38 @@ impl MatchOptions {
         if self.max_candidates == 0 {
             return bad("max_candidates", "must be at least 1".into());
         }
+        if self.alpha_per_level.iter().any(|a| !(a.is_finite() && *a > 0.0)) {
+            return bad("alpha_per_level", "every value must be positive".into());
+        }
+        if !(self.max_step.is_finite() && self.max_step > 0.0) {
+            return bad("max_step", format!("must be positive, got {}", self.max_step));
+        }
+        if self.iterations == 0 || self.iterations > 10_000 {
+            return bad("iterations", "must be 1..=10000".into());
+        }
+        for row in &self.channel_weights {
+            if row.len() != self.hks_times.len() || row.iter().any(|w| !(w.is_finite() && *w >= 0.0)) || row.iter().all(|w| *w == 0.0) {
+                return bad("channel_weights", "each row needs one non-negative weight per HKS time, not all zero".into());
+            }
+        }
         Ok(())
     }
 
-    fn registration_options(&self) -> RegistrationOptions {
+    /// The optical-flow options these match options stand for (the other registration options at their
+    /// defaults).
+    pub fn registration_options(&self) -> RegistrationOptions {
         RegistrationOptions {
             grid: match self.grid {
                 Grid::Cube => GridKind::Cube,
                 Grid::Equirect => GridKind::Equirect,
             },
             levels: self.levels.clone(),
-            alpha: vec![self.alpha],
+            alpha: if self.alpha_per_level.is_empty() { vec![self.alpha] } else { self.alpha_per_level.clone() },
             solves_per_level: self.solves_per_level,
+            max_step: self.max_step,
+            symmetric: self.symmetric,
+            iterations: self.iterations,
+            channel_weights: self.channel_weights.clone(),
             ..RegistrationOptions::default()
         }
     }
@@ -154,10 +197,17 @@ pub struct CandidateReport {
     pub candidate: RotationCandidate,
     /// Rotation angle of the candidate in degrees.
     pub angle_degrees: f64,
-    /// Mean squared normalised signal difference after registration (smaller is better).
+    /// Symmetric residual after the selection levels ([`MatchOptions::selection_levels`]); the candidate with
+    /// the smallest one is kept (mean squared normalised signal difference, both directions).
+    pub selection_score: f64,
+    /// One-sided residual (source against target) where this candidate's registration stopped (smaller is
+    /// better).
     pub residual: f64,
-    /// Inverted triangles of the registered source and target spheres.
+    /// Inverted triangles of the source and target spheres where this candidate's registration stopped.
     pub inverted: (usize, usize),
+    /// Whether this candidate was registered through every level (only the kept one, unless every candidate
+    /// runs every level).
+    pub finished: bool,
 }
 
 /// How close the maps are to a bijection.
@@ -244,6 +294,11 @@ pub fn hks_channels(solver: &HksSolver, times: &[f64]) -> Vec<Vec<f64>> {
             h.iter().map(|v| (v + floor).ln()).collect()
         })
         .collect()
+}
+
+/// A progress callback mapping a sub-task's fraction `f` to `offset + width * f` of `progress`.
+fn progress_scaled<'p>(progress: &'p Progress<'p>, offset: f64, width: f64) -> impl Fn(&str, f64) -> bool + 'p {
+    move |stage: &str, f: f64| progress.report(stage, offset + width * f).is_ok()
 }
 
 fn rotate(positions: &[Vec3], r: Mat3) -> Vec<Vec3> {
@@ -383,33 +438,47 @@ pub fn match_prepared(src: &PreparedShape, tgt: &PreparedShape, options: &MatchO
     timer.mark("rotational alignment");
 
     let reg_opts = options.registration_options();
-    let mut reports = Vec::with_capacity(candidates.len());
-    let mut best: Option<(usize, optical_flow::Registration)> = None;
+    let nlev = reg_opts.levels.len();
+    let coarse = if options.selection_levels == 0 || candidates.len() < 2 { nlev } else { options.selection_levels.min(nlev) };
+    let rotated: Vec<Vec<Vec3>> = candidates.iter().map(|c| rotate(&src.sphere, c.rotation)).collect();
+    let mut regs = Vec::with_capacity(candidates.len());
+    for (ci, rot) in rotated.iter().enumerate() {
+        let mut r = optical_flow::Registrar::new(rot, &source.faces, &src.channels, &tgt.sphere, &target.faces, &tgt.channels, &reg_opts)?;
+        let sub = progress_scaled(progress, ci as f64 / candidates.len() as f64 * coarse as f64 / nlev as f64, coarse as f64 / nlev as f64 / candidates.len() as f64);
+        for _ in 0..coarse {
+            r.run_level(&Progress::new(&sub))?;
+        }
+        regs.push(r);
+    }
+    // selection: smallest symmetric residual after the coarse levels
+    let scores: Vec<f64> = regs.iter().map(|r| r.symmetric_residual()).collect();
+    let chosen = (0..scores.len())
+        .min_by(|&a, &b| scores[a].total_cmp(&scores[b]))
+        .ok_or_else(|| Error::InvalidOption { name: "max_candidates", message: "no rotation candidate".into() })?;
+    let mut best = regs.swap_remove(chosen);
+    let rest = 1.0 - coarse as f64 / nlev as f64;
+    let sub = progress_scaled(progress, 1.0 - rest, rest);
+    best.run_all(&Progress::new(&sub))?;
+    let mut reports: Vec<CandidateReport> = Vec::with_capacity(candidates.len());
+    let mut others = regs.into_iter();
     for (ci, cand) in candidates.iter().enumerate() {
-        let rotated = rotate(&src.sphere, cand.rotation);
-        let reg = optical_flow::register(
-            &rotated,
-            &source.faces,
-            &src.channels,
-            &tgt.sphere,
-            &target.faces,
-            &tgt.channels,
-            &reg_opts,
-            progress,
-        )?;
+        let (residual, inverted, finished) = if ci == chosen {
+            (best.residual(), (count_inverted(best.src_positions(), &source.faces), count_inverted(best.tgt_positions(), &target.faces)), true)
+        } else {
+            let r = others.next().expect("one registrar per candidate");
+            (r.residual(), (count_inverted(r.src_positions(), &source.faces), count_inverted(r.tgt_positions(), &target.faces)), coarse == nlev)
+        };
         reports.push(CandidateReport {
             candidate: *cand,
             angle_degrees: align::axis_angle(cand.rotation).1.to_degrees(),
-            residual: reg.residual,
-            inverted: (reg.src_inverted, reg.tgt_inverted),
+            selection_score: scores[ci],
+            residual,
+            inverted,
+            finished,
         });
-        if best.as_ref().is_none_or(|(_, b)| reg.residual < b.residual) {
-            best = Some((ci, reg));
-        }
     }
+    let reg = best.finish();
     timer.mark("registration");
-    let (chosen, reg) =
-        best.ok_or_else(|| Error::InvalidOption { name: "max_candidates", message: "no rotation candidate".into() })?;
 
     progress.report("maps", 0.0)?;
     let tgt_locator = MeshLocator::try_new(&reg.tgt_positions, &target.faces)?;

@@ -5,7 +5,7 @@
 
 use cubecorr::math::Vec3;
 use cubecorr::optical_flow::{
-    count_inverted, register, solve_flow, CubeMap, CubeProjection, DirectionLocator, Equirect, GridKind, ImageStack, RegistrationOptions,
+    count_inverted, register, sample_cube, solve_flow, CubeMap, MeshSampler, CubeProjection, DirectionLocator, Equirect, GridKind, ImageStack, RegistrationOptions,
     SolveSettings,
 };
 use cubecorr::Progress;
@@ -450,6 +450,27 @@ fn cube_beats_equirect_near_the_pole() {
     assert!(ce <= ee * 1.05, "cube {} deg worse than equirect {} deg at the pole", deg(ce), deg(ee));
     assert!(ce < 0.3 * ci);
     assert_eq!(cube.src_inverted + cube.tgt_inverted, 0);
+}
+
+#[test]
+fn rasterised_cube_sampling_matches_point_location() {
+    // a jittered icosphere (irregular triangles crossing cube edges and corners) with 3 channels
+    let (mut p, f) = icosphere(3);
+    let mut rng = Rng(99);
+    for q in p.iter_mut() {
+        *q = (*q + rng.dir() * 0.02).normalize();
+    }
+    let ch: Vec<Vec<f64>> = (0..3).map(|k| p.iter().map(|q| (q.x * (k + 1) as f64).sin() + q.y * q.z).collect()).collect();
+    let (off, sc) = (vec![0.0; 3], vec![1.0; 3]);
+    let sampler = MeshSampler::new(&p, &f, &ch, &off, &sc);
+    for projection in [CubeProjection::EquiAngular, CubeProjection::Gnomonic] {
+        let cube = CubeMap::new(24, 0.25, projection);
+        let raster = sampler.rasterize_cube(&cube);
+        let direct = sample_cube(&cube, 3, |d, out| sampler.sample(d, out));
+        let worst = raster.data.iter().zip(&direct.data).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        // same triangle and barycentrics up to f32 rounding (1e-5 on values of order 1)
+        assert!(worst < 1e-5, "{projection:?}: rasterised and point-located samples differ by {worst}");
+    }
 }
 
 #[test]

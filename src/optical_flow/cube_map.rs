@@ -80,14 +80,17 @@ impl CubeMap {
         1.0 + 2.0 * self.margin
     }
 
-    fn s_of_a(&self, a: Real) -> Real {
+    /// Face coordinate `s` of gnomonic coordinate `a` (`a = (d . e_u) / (d . n)`): `a` (gnomonic) or
+    /// `(4/pi) atan a` (equi-angular).
+    pub fn s_of_a(&self, a: Real) -> Real {
         match self.projection {
             CubeProjection::Gnomonic => a,
             CubeProjection::EquiAngular => a.atan() * (4.0 / std::f64::consts::PI),
         }
     }
 
-    fn a_of_s(&self, s: Real) -> Real {
+    /// Gnomonic coordinate `a` of face coordinate `s` (inverse of [`CubeMap::s_of_a`]).
+    pub fn a_of_s(&self, s: Real) -> Real {
         match self.projection {
             CubeProjection::Gnomonic => s,
             CubeProjection::EquiAngular => (s * std::f64::consts::FRAC_PI_4).tan(),

@@ -32,5 +32,5 @@ pub use cube_map::{owner_face, CubeMap, CubeProjection};
 pub use equirect::Equirect;
 pub use params::{KernelParams, ResampleParams};
 pub use pyramid::{solve_flow, ImageStack, SolveSettings};
-pub use register::{count_inverted, register, sample_cube, sample_equirect, GridKind, Registration, RegistrationOptions};
+pub use register::{count_inverted, register, sample_cube, sample_equirect, GridKind, Registrar, Registration, RegistrationOptions};
 pub use sampler::{DirectionLocator, MeshSampler};

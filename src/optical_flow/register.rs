@@ -7,6 +7,7 @@ use super::equirect::Equirect;
 use super::pyramid::{solve_flow, ImageStack, SolveSettings};
 use super::sampler::MeshSampler;
 use crate::math::{triple, Real, Vec3};
+pub use crate::sphere::count_inverted;
 use crate::{Error, MeshError, Progress, Result};
 
 /// Which grid the flow is computed on.
@@ -186,7 +187,10 @@ pub fn sample_equirect(grid: &Equirect, channels: usize, f: impl Fn(Vec3, &mut [
 }
 
 fn sample_grid(grid: &Grid, sampler: &MeshSampler) -> ImageStack {
-    sample_grid_with(grid, sampler.channels(), |d, out| sampler.sample(d, out))
+    match grid {
+        Grid::Cube(c) => sampler.rasterize_cube(c),
+        Grid::Equi(_) => sample_grid_with(grid, sampler.channels(), |d, out| sampler.sample(d, out)),
+    }
 }
 
 fn sample_grid_with(grid: &Grid, nk: usize, sampler: impl Fn(Vec3, &mut [f32])) -> ImageStack {
@@ -206,11 +210,6 @@ fn sample_grid_with(grid: &Grid, nk: usize, sampler: impl Fn(Vec3, &mut [f32])) 
         }
     }
     ImageStack { width: w as u32, height: h as u32, faces: faces as u32, channels: nk as u32, data }
-}
-
-/// Number of triangles with `triple(a, b, c) <= 0` (inverted or degenerate on the sphere).
-pub fn count_inverted(positions: &[Vec3], faces: &[[usize; 3]]) -> usize {
-    faces.iter().filter(|f| triple(positions[f[0]], positions[f[1]], positions[f[2]]) <= 0.0).count()
 }
 
 fn exp_map(p: Vec3, v: Vec3) -> Vec3 {
@@ -362,68 +361,135 @@ fn residual(src_pos: &[Vec3], src_vals: &[Vec<f64>], tgt: &MeshSampler, offset: 
     acc / (src_pos.len() * nk) as f64
 }
 
-/// Non-rigid registration of two spherical meshes by Horn-Schunck optical flow on a cube map (or an
-/// equirectangular grid).
-///
-/// Inputs: `src_sphere` #V_s and `tgt_sphere` #V_t vertex positions on (or near: they are normalised) the
-/// unit sphere, rotationally aligned; `src_faces`, `tgt_faces` CCW outward triangles; `src_channels[k]`,
-/// `tgt_channels[k]` one value per vertex of channel `k` (e.g. HKS at time `t_k`), same channel count on both.
-/// For each level `n` in `opts.levels` and each of `opts.solves_per_level` solves: both meshes are sampled
-/// into the grid (ray-cast point location + barycentric interpolation), the multi-channel Horn-Schunck flow
-/// is solved per face coarse to fine with warping, each vertex is moved by the flow at its direction
-/// converted to a tangent vector (blended across face edges), then mapped back to the sphere with the
-/// exponential map; symmetric: source +V/2, target -V/2.
-///
-/// Progress: stage `"optical_flow"`, fraction = solves done / total.
-///
-/// # Errors
-/// [`MeshError`] for empty meshes, bad indices or non-finite / zero positions; [`Error::InvalidOption`] for
-/// channel lengths or counts that do not match, non-finite channel values or invalid options;
-/// [`Error::Cancelled`] when `progress` cancels.
-#[allow(clippy::too_many_arguments)]
-pub fn register(
-    src_sphere: &[Vec3],
-    src_faces: &[[usize; 3]],
-    src_channels: &[Vec<f64>],
-    tgt_sphere: &[Vec3],
-    tgt_faces: &[[usize; 3]],
-    tgt_channels: &[Vec<f64>],
-    opts: &RegistrationOptions,
-    progress: &Progress,
-) -> Result<Registration> {
-    validate("src_channels", src_sphere, src_faces, src_channels)?;
-    validate("tgt_channels", tgt_sphere, tgt_faces, tgt_channels)?;
-    if src_channels.len() != tgt_channels.len() || src_channels.is_empty() {
-        return Err(Error::InvalidOption {
-            name: "tgt_channels",
-            message: format!("source has {} channels, target {} (need the same, at least 1)", src_channels.len(), tgt_channels.len()),
-        });
-    }
-    let nk = src_channels.len();
-    check_options(opts, nk)?;
+/// A registration in progress, run level by level (so that a caller can register several starting
+/// rotations at the coarse levels, compare them and finish only the best one). [`register`] is
+/// `Registrar::new` + [`Registrar::run_level`] for every level + [`Registrar::finish`].
+#[derive(Debug, Clone)]
+pub struct Registrar<'a> {
+    src_faces: &'a [[usize; 3]],
+    tgt_faces: &'a [[usize; 3]],
+    src_channels: &'a [Vec<f64>],
+    tgt_channels: &'a [Vec<f64>],
+    opts: RegistrationOptions,
+    offset: Vec<f64>,
+    scale: Vec<f64>,
+    src_pos: Vec<Vec3>,
+    tgt_pos: Vec<Vec3>,
+    next_level: usize,
+    limited: usize,
+    initial_residual: f64,
+    level_residuals: Vec<f64>,
+    input_inverted: (usize, usize),
+}
 
-    // normalise each channel over both meshes together (zero mean, unit variance)
-    let mut offset = vec![0.0; nk];
-    let mut scale = vec![0.0; nk];
-    for k in 0..nk {
-        let all = src_channels[k].iter().chain(tgt_channels[k].iter());
-        let n = (src_sphere.len() + tgt_sphere.len()) as f64;
-        let mean = all.clone().sum::<f64>() / n;
-        let var = all.map(|x| (x - mean) * (x - mean)).sum::<f64>() / n;
-        offset[k] = mean;
-        scale[k] = if var > 1e-24 { 1.0 / var.sqrt() } else { 0.0 };
+impl<'a> Registrar<'a> {
+    /// Validates the inputs (as [`register`]) and normalises the channels; no level is run yet.
+    ///
+    /// # Errors
+    /// As [`register`] (except [`Error::Cancelled`]).
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        src_sphere: &[Vec3],
+        src_faces: &'a [[usize; 3]],
+        src_channels: &'a [Vec<f64>],
+        tgt_sphere: &[Vec3],
+        tgt_faces: &'a [[usize; 3]],
+        tgt_channels: &'a [Vec<f64>],
+        opts: &RegistrationOptions,
+    ) -> Result<Self> {
+        validate("src_channels", src_sphere, src_faces, src_channels)?;
+        validate("tgt_channels", tgt_sphere, tgt_faces, tgt_channels)?;
+        if src_channels.len() != tgt_channels.len() || src_channels.is_empty() {
+            return Err(Error::InvalidOption {
+                name: "tgt_channels",
+                message: format!("source has {} channels, target {} (need the same, at least 1)", src_channels.len(), tgt_channels.len()),
+            });
+        }
+        let nk = src_channels.len();
+        check_options(opts, nk)?;
+        // normalise each channel over both meshes together (zero mean, unit variance)
+        let mut offset = vec![0.0; nk];
+        let mut scale = vec![0.0; nk];
+        for k in 0..nk {
+            let all = src_channels[k].iter().chain(tgt_channels[k].iter());
+            let n = (src_sphere.len() + tgt_sphere.len()) as f64;
+            let mean = all.clone().sum::<f64>() / n;
+            let var = all.map(|x| (x - mean) * (x - mean)).sum::<f64>() / n;
+            offset[k] = mean;
+            scale[k] = if var > 1e-24 { 1.0 / var.sqrt() } else { 0.0 };
+        }
+        let src_pos: Vec<Vec3> = src_sphere.iter().map(|p| p.normalize()).collect();
+        let tgt_pos: Vec<Vec3> = tgt_sphere.iter().map(|p| p.normalize()).collect();
+        let input_inverted = (count_inverted(&src_pos, src_faces), count_inverted(&tgt_pos, tgt_faces));
+        let mut r = Registrar {
+            src_faces,
+            tgt_faces,
+            src_channels,
+            tgt_channels,
+            opts: opts.clone(),
+            offset,
+            scale,
+            src_pos,
+            tgt_pos,
+            next_level: 0,
+            limited: 0,
+            initial_residual: 0.0,
+            level_residuals: Vec::new(),
+            input_inverted,
+        };
+        r.initial_residual = r.residual();
+        Ok(r)
     }
 
-    let mut src_pos: Vec<Vec3> = src_sphere.iter().map(|p| p.normalize()).collect();
-    let mut tgt_pos: Vec<Vec3> = tgt_sphere.iter().map(|p| p.normalize()).collect();
-    let input_inverted = (count_inverted(&src_pos, src_faces), count_inverted(&tgt_pos, tgt_faces));
-    let initial_residual = residual(&src_pos, src_channels, &MeshSampler::new(&tgt_pos, tgt_faces, tgt_channels, &offset, &scale), &offset, &scale);
-    let total = opts.levels.len() * opts.solves_per_level;
-    let mut done = 0usize;
-    let mut limited = 0usize;
-    let mut level_residuals = Vec::new();
-    progress.report("optical_flow", 0.0)?;
-    for (li, &n) in opts.levels.iter().enumerate() {
+    /// Number of levels of `options.levels` already run.
+    pub fn levels_done(&self) -> usize {
+        self.next_level
+    }
+
+    /// Number of levels in the options.
+    pub fn level_count(&self) -> usize {
+        self.opts.levels.len()
+    }
+
+    /// Current source positions (#V_s unit vectors).
+    pub fn src_positions(&self) -> &[Vec3] {
+        &self.src_pos
+    }
+
+    /// Current target positions (#V_t unit vectors).
+    pub fn tgt_positions(&self) -> &[Vec3] {
+        &self.tgt_pos
+    }
+
+    /// The current one-sided residual (see [`Registration::residual`]).
+    pub fn residual(&self) -> f64 {
+        let tgt = MeshSampler::new(&self.tgt_pos, self.tgt_faces, self.tgt_channels, &self.offset, &self.scale);
+        residual(&self.src_pos, self.src_channels, &tgt, &self.offset, &self.scale)
+    }
+
+    /// The current symmetric residual: the mean of the source-against-target and target-against-source
+    /// residuals (normalised channels, squared units).
+    pub fn symmetric_residual(&self) -> f64 {
+        let tgt = MeshSampler::new(&self.tgt_pos, self.tgt_faces, self.tgt_channels, &self.offset, &self.scale);
+        let src = MeshSampler::new(&self.src_pos, self.src_faces, self.src_channels, &self.offset, &self.scale);
+        0.5 * (residual(&self.src_pos, self.src_channels, &tgt, &self.offset, &self.scale)
+            + residual(&self.tgt_pos, self.tgt_channels, &src, &self.offset, &self.scale))
+    }
+
+    /// Runs the next level (all its solves) and returns the residual after it. Progress: stage
+    /// `"optical_flow"`, fraction = solves done / all solves of all levels. Does nothing (returns the
+    /// current residual) when every level has run.
+    ///
+    /// # Errors
+    /// [`Error::Cancelled`] when `progress` cancels.
+    pub fn run_level(&mut self, progress: &Progress) -> Result<f64> {
+        let li = self.next_level;
+        let opts = &self.opts;
+        if li >= opts.levels.len() {
+            return Ok(self.level_residuals.last().copied().unwrap_or(self.initial_residual));
+        }
+        let n = opts.levels[li];
+        let nk = self.src_channels.len();
         let grid = match opts.grid {
             GridKind::Cube => Grid::Cube(CubeMap::new(n, opts.margin, opts.projection)),
             GridKind::Equirect => Grid::Equi(Equirect::new(n * opts.equirect_aspect, n)),
@@ -442,32 +508,99 @@ pub fn register(
             pyramid_levels: opts.pyramid_levels,
             warp_split: if opts.symmetric { 0.5 } else { 0.0 },
         };
-        for _ in 0..opts.solves_per_level {
-            let img_s = sample_grid(&grid, &MeshSampler::new(&src_pos, src_faces, src_channels, &offset, &scale));
-            let img_t = sample_grid(&grid, &MeshSampler::new(&tgt_pos, tgt_faces, tgt_channels, &offset, &scale));
+        let solves = opts.solves_per_level;
+        let total = (opts.levels.len() * solves).max(1);
+        for si in 0..solves {
+            progress.report("optical_flow", (li * solves + si) as f64 / total as f64)?;
+            let img_s = sample_grid(&grid, &MeshSampler::new(&self.src_pos, self.src_faces, self.src_channels, &self.offset, &self.scale));
+            let img_t = sample_grid(&grid, &MeshSampler::new(&self.tgt_pos, self.tgt_faces, self.tgt_channels, &self.offset, &self.scale));
             let flow = solve_flow(&img_s, &img_t, &weights, &settings);
             let share = if opts.symmetric { 0.5 } else { 1.0 };
-            let mut ds: Vec<Vec3> = src_pos.iter().map(|p| grid.displacement(&flow, *p, opts.blend) * share).collect();
-            limited += advect(&mut src_pos, src_faces, &mut ds, opts.max_step);
+            let mut ds = displacements(&grid, &flow, &self.src_pos, opts.blend, share);
+            self.limited += advect(&mut self.src_pos, self.src_faces, &mut ds, opts.max_step);
             if opts.symmetric {
-                let mut dt: Vec<Vec3> = tgt_pos.iter().map(|p| grid.displacement(&flow, *p, opts.blend) * -share).collect();
-                limited += advect(&mut tgt_pos, tgt_faces, &mut dt, opts.max_step);
+                let mut dt = displacements(&grid, &flow, &self.tgt_pos, opts.blend, -share);
+                self.limited += advect(&mut self.tgt_pos, self.tgt_faces, &mut dt, opts.max_step);
             }
-            done += 1;
-            progress.report("optical_flow", done as f64 / total.max(1) as f64)?;
         }
-        level_residuals.push(residual(&src_pos, src_channels, &MeshSampler::new(&tgt_pos, tgt_faces, tgt_channels, &offset, &scale), &offset, &scale));
+        self.next_level += 1;
+        progress.report("optical_flow", (self.next_level * solves) as f64 / total as f64)?;
+        let r = self.residual();
+        self.level_residuals.push(r);
+        Ok(r)
     }
-    let residual = *level_residuals.last().unwrap_or(&initial_residual);
-    Ok(Registration {
-        src_inverted: count_inverted(&src_pos, src_faces),
-        tgt_inverted: count_inverted(&tgt_pos, tgt_faces),
-        src_positions: src_pos,
-        tgt_positions: tgt_pos,
-        residual,
-        initial_residual,
-        level_residuals,
-        input_inverted,
-        limited_steps: limited,
-    })
+
+    /// Runs every remaining level.
+    ///
+    /// # Errors
+    /// [`Error::Cancelled`] when `progress` cancels.
+    pub fn run_all(&mut self, progress: &Progress) -> Result<()> {
+        while self.next_level < self.opts.levels.len() {
+            self.run_level(progress)?;
+        }
+        Ok(())
+    }
+
+    /// The result so far (normally called after every level has run).
+    pub fn finish(self) -> Registration {
+        let residual = *self.level_residuals.last().unwrap_or(&self.initial_residual);
+        Registration {
+            src_inverted: count_inverted(&self.src_pos, self.src_faces),
+            tgt_inverted: count_inverted(&self.tgt_pos, self.tgt_faces),
+            src_positions: self.src_pos,
+            tgt_positions: self.tgt_pos,
+            residual,
+            initial_residual: self.initial_residual,
+            level_residuals: self.level_residuals,
+            input_inverted: self.input_inverted,
+            limited_steps: self.limited,
+        }
+    }
+}
+
+fn displacements(grid: &Grid, flow: &[f32], pos: &[Vec3], blend: Real, share: Real) -> Vec<Vec3> {
+    #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
+    {
+        use rayon::prelude::*;
+        pos.par_iter().map(|p| grid.displacement(flow, *p, blend) * share).collect()
+    }
+    #[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
+    {
+        pos.iter().map(|p| grid.displacement(flow, *p, blend) * share).collect()
+    }
+}
+
+/// Non-rigid registration of two spherical meshes by Horn-Schunck optical flow on a cube map (or an
+/// equirectangular grid).
+///
+/// Inputs: `src_sphere` #V_s and `tgt_sphere` #V_t vertex positions on (or near: they are normalised) the
+/// unit sphere, rotationally aligned; `src_faces`, `tgt_faces` CCW outward triangles; `src_channels[k]`,
+/// `tgt_channels[k]` one value per vertex of channel `k` (e.g. HKS at time `t_k`), same channel count on both.
+/// For each level `n` in `opts.levels` and each of `opts.solves_per_level` solves: both meshes are sampled
+/// into the grid (ray-cast point location + barycentric interpolation), the multi-channel Horn-Schunck flow
+/// is solved per face coarse to fine with warping, each vertex is moved by the flow at its direction
+/// converted to a tangent vector (blended across face edges), then mapped back to the sphere with the
+/// exponential map; symmetric: source +V/2, target -V/2. Level by level: [`Registrar`].
+///
+/// Progress: stage `"optical_flow"`, fraction = solves done / total.
+///
+/// # Errors
+/// [`MeshError`] for empty meshes, bad indices or non-finite / zero positions; [`Error::InvalidOption`] for
+/// channel lengths or counts that do not match, non-finite channel values or invalid options;
+/// [`Error::Cancelled`] when `progress` cancels.
+#[allow(clippy::too_many_arguments)]
+pub fn register(
+    src_sphere: &[Vec3],
+    src_faces: &[[usize; 3]],
+    src_channels: &[Vec<f64>],
+    tgt_sphere: &[Vec3],
+    tgt_faces: &[[usize; 3]],
+    tgt_channels: &[Vec<f64>],
+    opts: &RegistrationOptions,
+    progress: &Progress,
+) -> Result<Registration> {
+    let mut r = Registrar::new(src_sphere, src_faces, src_channels, tgt_sphere, tgt_faces, tgt_channels, opts)?;
+    progress.report("optical_flow", 0.0)?;
+    r.run_all(progress)?;
+    Ok(r.finish())
 }

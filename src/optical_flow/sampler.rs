@@ -1,7 +1,8 @@
 //! Sampling per-vertex signals of a spherical mesh at arbitrary directions (point location by ray casting
 //! from the centre + barycentric interpolation), and sampling a sampler onto a grid.
 
-use super::cube_map::{owner_face, FACE_FRAMES};
+use super::cube_map::{owner_face, CubeMap, FACE_FRAMES};
+use super::pyramid::ImageStack;
 use crate::math::{triple, Real, Vec3};
 
 /// Spatial index of the triangles of a mesh around the origin by direction: each triangle is binned in
@@ -174,5 +175,99 @@ impl<'a> MeshSampler<'a> {
                 }
             }
         }
+    }
+}
+
+impl MeshSampler<'_> {
+    /// Samples the channels at every pixel centre of the 6 extended faces of `cube` (an image stack
+    /// `[face][channel][y][x]`), with the same values as [`MeshSampler::sample`] at each pixel direction but
+    /// computed by rasterisation: each triangle is centrally projected onto the plane of every face whose
+    /// hemisphere holds it (great-circle edges stay straight there), the pixels inside its projection get
+    /// the ray-cast barycentric interpolation (gnomonic barycentrics `mu_i` reweighted by `1 / (p_i . n)`),
+    /// and the rare pixels no triangle claims (triangles reaching past 87 degrees from a face normal) fall
+    /// back to point location. Where triangles share a pixel, the one that contains it most deeply wins
+    /// (as in [`DirectionLocator::locate`]). Faces run in parallel natively.
+    pub fn rasterize_cube(&self, cube: &CubeMap) -> ImageStack {
+        let n = cube.size;
+        let nk = self.channels;
+        let npix = n * n;
+        let per_face = |face: usize, out: &mut [f32]| {
+            let [nrm, eu, ev] = FACE_FRAMES[face];
+            // separable pixel coordinates: column x has gnomonic a_x, row y has b_y
+            let a_of: Vec<Real> = (0..n).map(|i| cube.a_of_s(cube.coords_of_pixel(i as Real, 0.0).0)).collect();
+            let mut best = vec![Real::NEG_INFINITY; npix];
+            let px = |a: Real| cube.pixel_of_coords(cube.s_of_a(a), 0.0).0;
+            for f in self.faces {
+                let p = [self.positions[f[0]], self.positions[f[1]], self.positions[f[2]]];
+                let dn = [p[0].dot(nrm), p[1].dot(nrm), p[2].dot(nrm)];
+                if dn.iter().any(|&d| d <= 0.05) {
+                    continue;
+                }
+                let q: [(Real, Real); 3] = std::array::from_fn(|i| (p[i].dot(eu) / dn[i], p[i].dot(ev) / dn[i]));
+                let (amin, amax) = (q[0].0.min(q[1].0).min(q[2].0), q[0].0.max(q[1].0).max(q[2].0));
+                let (bmin, bmax) = (q[0].1.min(q[1].1).min(q[2].1), q[0].1.max(q[1].1).max(q[2].1));
+                let x0 = (px(amin) - 1e-9).ceil().max(0.0);
+                let x1 = (px(amax) + 1e-9).floor().min((n - 1) as Real);
+                let y0 = (px(bmin) - 1e-9).ceil().max(0.0);
+                let y1 = (px(bmax) + 1e-9).floor().min((n - 1) as Real);
+                if x0 > x1 || y0 > y1 {
+                    continue;
+                }
+                let area = (q[1].0 - q[0].0) * (q[2].1 - q[0].1) - (q[2].0 - q[0].0) * (q[1].1 - q[0].1);
+                if area.abs() < 1e-300 || !area.is_finite() {
+                    continue;
+                }
+                let inv = 1.0 / area;
+                for y in y0 as usize..=y1 as usize {
+                    let b = a_of[y];
+                    for x in x0 as usize..=x1 as usize {
+                        let a = a_of[x];
+                        let e = |i: usize, j: usize| ((q[i].0 - a) * (q[j].1 - b) - (q[j].0 - a) * (q[i].1 - b)) * inv;
+                        let mu = [e(1, 2), e(2, 0), e(0, 1)];
+                        let score = mu[0].min(mu[1]).min(mu[2]);
+                        let idx = y * n + x;
+                        if score < -1e-9 || score <= best[idx] {
+                            continue;
+                        }
+                        best[idx] = score;
+                        let mut l = [mu[0].max(0.0) / dn[0], mu[1].max(0.0) / dn[1], mu[2].max(0.0) / dn[2]];
+                        let s = l[0] + l[1] + l[2];
+                        if s > 0.0 {
+                            l.iter_mut().for_each(|v| *v /= s);
+                        } else {
+                            l = [1.0 / 3.0; 3];
+                        }
+                        for k in 0..nk {
+                            let mut acc = 0.0f32;
+                            for c in 0..3 {
+                                acc += l[c] as f32 * self.values[f[c] * nk + k];
+                            }
+                            out[k * npix + idx] = acc;
+                        }
+                    }
+                }
+            }
+            let mut buf = vec![0.0f32; nk];
+            for idx in 0..npix {
+                if best[idx] == Real::NEG_INFINITY {
+                    let d = cube.pixel_direction(face, (idx % n) as Real, (idx / n) as Real);
+                    self.sample(d, &mut buf);
+                    for k in 0..nk {
+                        out[k * npix + idx] = buf[k];
+                    }
+                }
+            }
+        };
+        let mut data = vec![0.0f32; 6 * nk * npix];
+        #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
+        {
+            use rayon::prelude::*;
+            data.par_chunks_mut((nk * npix).max(1)).enumerate().for_each(|(f, c)| per_face(f, c));
+        }
+        #[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
+        {
+            data.chunks_mut((nk * npix).max(1)).enumerate().for_each(|(f, c)| per_face(f, c));
+        }
+        ImageStack { width: n as u32, height: n as u32, faces: 6, channels: nk as u32, data }
     }
 }
