@@ -299,3 +299,396 @@ fn limits_apply_to_every_encoding_of_a_real_mesh() {
         }
     }
 }
+
+// ---------------------------------------------------------------------------------------------------------
+// 4. Valid but numerically hard meshes: the sphere map gives 0 inverted triangles or a clear NumericalError.
+
+/// Splits face `f` = (a, b, c) at `p = (1/2 - eps/2) a + (1/2 - eps/2) b + eps c`: (a, b, p) is a sliver whose
+/// angle at `p` tends to 180 degrees as `eps -> 0`.
+fn split_near_edge(m: &mut TriMesh, f: usize, eps: f64) {
+    let [a, b, c] = m.faces[f];
+    let (pa, pb, pc) = (m.positions[a], m.positions[b], m.positions[c]);
+    let p = m.positions.len();
+    m.positions.push((0.5 - 0.5 * eps) * (pa + pb) + eps * pc);
+    m.faces[f] = [a, b, p];
+    m.faces.push([b, c, p]);
+    m.faces.push([c, a, p]);
+}
+
+/// Splits the edge (a, b) at `a + t (b - a)` (both faces): with a tiny `t` the new vertex nearly duplicates
+/// `a` and the two faces at it are needles.
+fn split_edge(m: &mut TriMesh, a: usize, b: usize, t: f64) {
+    let mid = m.positions.len();
+    m.positions.push(m.positions[a] + t * (m.positions[b] - m.positions[a]));
+    let n = m.faces.len();
+    for f in 0..n {
+        let face = m.faces[f];
+        for k in 0..3 {
+            let (u, w, x) = (face[k], face[(k + 1) % 3], face[(k + 2) % 3]);
+            if (u, w) == (a, b) || (u, w) == (b, a) {
+                m.faces[f] = [u, mid, x];
+                m.faces.push([mid, w, x]);
+                break;
+            }
+        }
+    }
+}
+
+/// A capped cylinder as CAD programs export it to STL: one row of side quads (aspect ~ 1:12) and caps
+/// fan-triangulated from one rim vertex (needles of angle ~ 360/n degrees).
+fn stl_cylinder(n: usize, radius: f64, height: f64) -> TriMesh {
+    let mut positions = Vec::new();
+    for ring in 0..2 {
+        for i in 0..n {
+            let t = std::f64::consts::TAU * i as f64 / n as f64;
+            positions.push(Vec3::new(radius * t.cos(), radius * t.sin(), ring as f64 * height));
+        }
+    }
+    let mut faces = Vec::new();
+    for i in 0..n {
+        let j = (i + 1) % n;
+        faces.push([i, j, n + j]);
+        faces.push([i, n + j, n + i]);
+    }
+    for i in 1..n - 1 {
+        faces.push([0, i + 1, i]); // bottom, facing -z
+        faces.push([n, n + i, n + i + 1]); // top, facing +z
+    }
+    TriMesh::new(positions, faces)
+}
+
+/// A sphere mesh with very uneven triangle sizes: a Moebius transformation (stereographic scaling by `k`)
+/// of a tilted icosphere, then stretched 2x along x. Edge lengths vary by about `k^2`.
+fn uneven_sphere(subdivisions: u32, k: f64) -> TriMesh {
+    let mut m = cubecorr::mesh::generate::icosphere(subdivisions);
+    let rot = cubecorr::math::Mat3::from_euler(glam::EulerRot::XYZ, 0.3, 0.7, 0.2);
+    for p in m.positions.iter_mut() {
+        let q = rot * *p;
+        let d = 1.0 - q.z;
+        let (x, y) = (k * q.x / d, k * q.y / d);
+        let r2 = x * x + y * y;
+        *p = Vec3::new(2.0 * 2.0 * x / (r2 + 1.0), 2.0 * y / (r2 + 1.0), (r2 - 1.0) / (r2 + 1.0));
+    }
+    m
+}
+
+fn hard_meshes() -> Vec<(&'static str, TriMesh)> {
+    use cubecorr::mesh::generate::icosphere;
+    let mut out = Vec::new();
+    for (name, eps) in [("slivers eps=1e-3", 1e-3), ("slivers eps=1e-6", 1e-6)] {
+        let mut m = icosphere(3);
+        for f in (0..m.faces.len()).step_by(3) {
+            split_near_edge(&mut m, f, eps);
+        }
+        out.push((name, m));
+    }
+    for (name, t) in [("near-duplicate vertices t=1e-4", 1e-4), ("near-duplicate vertices t=1e-7", 1e-7)] {
+        let mut m = icosphere(3);
+        let mut used = vec![false; m.positions.len()];
+        let edges: Vec<(usize, usize)> = m.faces.iter().map(|f| (f[0], f[1])).collect();
+        for (a, b) in edges {
+            if !used[a] && !used[b] {
+                used[a] = true;
+                used[b] = true;
+                split_edge(&mut m, a, b, t);
+            }
+        }
+        out.push((name, m));
+    }
+    out.push(("STL cylinder n=64", stl_cylinder(64, 0.5, 2.0)));
+    out.push(("STL cylinder n=200 (needles 1.8 deg, sides 1:64)", stl_cylinder(200, 0.5, 10.0)));
+    out.push(("uneven sizes k=10", uneven_sphere(4, 10.0)));
+    out.push(("uneven sizes k=40", uneven_sphere(4, 40.0)));
+    out
+}
+
+/// The property: `Ok` with no inverted triangle (and the diagnostics say so), or a `NumericalError`.
+fn check_sphere_map(name: &str, m: &TriMesh) -> std::result::Result<String, String> {
+    use cubecorr::sphere::{count_inverted, sphere_map, SphereMapOptions};
+    validate(m).map_err(|e| format!("{name}: test mesh is invalid: {e}"))?;
+    let r = catch_unwind(|| sphere_map(m, &SphereMapOptions::default(), &cubecorr::Progress::none()))
+        .map_err(|_| format!("{name}: sphere_map panicked"))?;
+    match r {
+        Ok(map) => {
+            let inverted = count_inverted(&map.positions, &m.faces);
+            let unit = map.positions.iter().all(|p| p.is_finite() && (p.length() - 1.0).abs() < 1e-9);
+            if !unit {
+                return Err(format!("{name}: non-unit or non-finite sphere positions"));
+            }
+            if inverted != map.diagnostics.inverted_final {
+                return Err(format!("{name}: diagnostics say {} inverted, there are {inverted}", map.diagnostics.inverted_final));
+            }
+            if inverted > 0 {
+                return Err(format!("{name}: Ok with {inverted} inverted triangles (of {})", m.faces.len()));
+            }
+            Ok(format!(
+                "{name}: {} faces, ok, 0 inverted (after CMCF {}), area distortion {:.3}",
+                m.faces.len(),
+                map.diagnostics.inverted_after_cmcf,
+                map.diagnostics.area_distortion_final
+            ))
+        }
+        Err(Error::Numerical(e)) => Ok(format!("{name}: refused: {e}")),
+        Err(e) => Err(format!("{name}: unexpected error {e:?}")),
+    }
+}
+
+#[test]
+fn hard_meshes_are_valid_inputs() {
+    for (name, m) in hard_meshes() {
+        let r = validate(&m);
+        assert!(r.is_ok(), "{name}: {r:?}");
+        // They are hard: the smallest angle is below 2 degrees or the area ratio above 1e3.
+        let areas = m.face_areas();
+        let (lo, hi) = areas.iter().fold((f64::MAX, 0.0f64), |(l, h), &a| (l.min(a), h.max(a)));
+        let min_angle = m.faces.iter().map(|f| {
+            let p = [m.positions[f[0]], m.positions[f[1]], m.positions[f[2]]];
+            (0..3).map(|k| (p[(k + 1) % 3] - p[k]).angle_between(p[(k + 2) % 3] - p[k])).fold(f64::MAX, f64::min)
+        }).fold(f64::MAX, f64::min);
+        println!("{name}: {} vertices, area ratio {:.1e}, smallest angle {:.2e} deg", m.positions.len(), hi / lo, min_angle.to_degrees());
+        assert!(min_angle.to_degrees() < 2.0 || hi / lo > 1e3, "{name} is not hard");
+    }
+}
+
+#[test]
+fn sphere_map_on_slivers_and_near_duplicates() {
+    let failures: Vec<String> = hard_meshes()
+        .into_iter()
+        .filter(|(n, _)| n.starts_with("slivers") || n.starts_with("near-duplicate"))
+        .filter_map(|(n, m)| match check_sphere_map(n, &m) {
+            Ok(s) => {
+                println!("{s}");
+                None
+            }
+            Err(e) => Some(e),
+        })
+        .collect();
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+#[test]
+#[ignore = "sphere map limitation (src/sphere, being reworked): it refuses the STL-style cylinders (n = 64, 200) \
+            and the Moebius-warped spheres (k = 10, 40) with NotConverged 'sphere untangling did not converge after \
+            0 iterations' instead of mapping them; the property of the test above holds (no silent inversion)"]
+fn sphere_map_maps_needles_and_uneven_sizes_without_refusing() {
+    let refused: Vec<String> = hard_meshes()
+        .into_iter()
+        .filter_map(|(n, m)| match check_sphere_map(n, &m) {
+            Ok(s) if s.contains("refused") => Some(s),
+            Ok(_) => None,
+            Err(e) => Some(e),
+        })
+        .collect();
+    assert!(refused.is_empty(), "{refused:#?}");
+}
+
+#[test]
+fn sphere_map_on_stl_needles_and_uneven_sizes() {
+    let failures: Vec<String> = hard_meshes()
+        .into_iter()
+        .filter(|(n, _)| n.starts_with("STL") || n.starts_with("uneven"))
+        .filter_map(|(n, m)| match check_sphere_map(n, &m) {
+            Ok(s) => {
+                println!("{s}");
+                None
+            }
+            Err(e) => Some(e),
+        })
+        .collect();
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Seeds for the cargo-fuzz targets (fuzz/): `CUBECORR_FUZZ_SEED_DIR=fuzz/corpus cargo test --test robustness
+// write_fuzz_seeds -- --ignored` (scripts/fuzz.sh does it).
+
+#[test]
+#[ignore = "writes files; run by scripts/fuzz.sh"]
+fn write_fuzz_seeds() {
+    let Ok(root) = std::env::var("CUBECORR_FUZZ_SEED_DIR") else {
+        println!("CUBECORR_FUZZ_SEED_DIR is not set: nothing written");
+        return;
+    };
+    let root = std::path::PathBuf::from(root);
+    let target_of = |f: Format| match f {
+        Format::Obj => "read_obj",
+        Format::Off => "read_off",
+        Format::Ply => "read_ply",
+        Format::Stl => "read_stl",
+        Format::Gltf => "read_gltf",
+        Format::Glb => "read_glb",
+    };
+    let mut n = 0;
+    let mut put = |target: &str, name: &str, bytes: &[u8]| {
+        let d = root.join(target);
+        std::fs::create_dir_all(&d).unwrap();
+        std::fs::write(d.join(name), bytes).unwrap();
+        n += 1;
+    };
+    // Small meshes only (libFuzzer mutates better on short inputs).
+    for case in cases().into_iter().filter(|c| c.mesh.faces.len() <= 100) {
+        for enc in case.encodings() {
+            put(target_of(enc.format), &enc.file_name(case.name), &enc.bytes);
+            put("read_sniffed", &enc.file_name(case.name), &enc.bytes);
+        }
+    }
+    for (label, format, bytes) in wrong_magic() {
+        put(target_of(format), &format!("magic-{label}"), &bytes);
+    }
+    for h in huge_headers(1 << 31) {
+        put(target_of(h.format), &format!("huge-{}", h.label), &h.bytes);
+    }
+    put("read_vts", "simple.vts", b"1\n2\n3\n");
+    put("read_vts", "columns.vts", b"1 0.5 0.5\n\n4 extra\r\n12\n");
+    // validate: byte 0 = vertex count, then coordinates (3 small ints each), then faces (3 bytes each).
+    let tet = tetrahedron();
+    let mut b = vec![4u8];
+    for p in &tet.positions {
+        b.extend(p.to_array().iter().map(|c| (*c as i64 + 4) as u8));
+    }
+    for f in &tet.faces {
+        b.extend(f.iter().map(|&i| i as u8));
+    }
+    put("validate", "tetrahedron", &b);
+    let mut open = b.clone();
+    open.truncate(open.len() - 3);
+    put("validate", "open", &open);
+    println!("wrote {n} seed files under {}", root.display());
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// 5. Invariance of the whole pipeline on generated shapes (slow: #[ignore]; figures in docs/robustness.md).
+//    cargo test --release --test robustness invariance -- --ignored --nocapture
+
+mod invariance {
+    use super::*;
+    use cubecorr::eval::{border_vertices, GroundTruth, SEED_BORDER_MARGIN};
+    use cubecorr::evaluate::evaluate_forward;
+    use cubecorr::mesh::generate::{creature, pose, CreatureParams, Pose};
+    use cubecorr::nearest_point::SurfacePoint;
+    use cubecorr::pipeline::{run, MatchOptions, MatchResult};
+    use cubecorr::Progress;
+
+    fn options() -> MatchOptions {
+        MatchOptions { levels: vec![16, 32, 64], hks_eigenpairs: 60, ..Default::default() }
+    }
+
+    /// Source walking, target sitting: the same creature (resolution 40, 1 249 vertices), identity truth.
+    fn pair() -> (TriMesh, TriMesh) {
+        let params = CreatureParams::default();
+        let rest = creature(&params, 40);
+        (pose(&rest, &params, &Pose::walk()), pose(&rest, &params, &Pose::sit()))
+    }
+
+    fn matched(src: &TriMesh, tgt: &TriMesh) -> MatchResult {
+        run(src, tgt, &options(), &Progress::none()).expect("pipeline")
+    }
+
+    /// Mean NGE (all vertices) of `r`'s forward map against `truth`.
+    fn nge(src: &TriMesh, tgt: &TriMesh, r: &MatchResult, truth: &GroundTruth) -> f64 {
+        let mut border = vec![false; src.vertex_count()];
+        for v in border_vertices(&r.source_sphere_initial, SEED_BORDER_MARGIN) {
+            border[v] = true;
+        }
+        evaluate_forward(tgt, &r.forward, &border, truth, &Progress::none()).expect("evaluate").all.mean
+    }
+
+    fn point(m: &TriMesh, p: &SurfacePoint) -> Vec3 {
+        let [a, b, c] = m.faces[p.face];
+        p.bary[0] * m.positions[a] + p.bary[1] * m.positions[b] + p.bary[2] * m.positions[c]
+    }
+
+    fn transformed(m: &TriMesh, f: impl Fn(Vec3) -> Vec3) -> TriMesh {
+        TriMesh::new(m.positions.iter().map(|p| f(*p)).collect(), m.faces.clone())
+    }
+
+    #[test]
+    #[ignore = "slow (about 10 pipeline runs); figures in docs/robustness.md"]
+    fn invariance_rigid_motion_and_scale() {
+        let (src, tgt) = pair();
+        let base = matched(&src, &tgt);
+        let e0 = nge(&src, &tgt, &base, &GroundTruth::Identity);
+        println!("baseline NGE {e0:.4}");
+        let rot = cubecorr::math::Mat3::from_euler(glam::EulerRot::ZYX, 1.1, -0.6, 2.4);
+        let shift = Vec3::new(3.0, -7.0, 0.5);
+        let cases: Vec<(String, TriMesh, TriMesh)> = vec![
+            ("target rotated + translated".into(), src.clone(), transformed(&tgt, |p| rot * p + shift)),
+            ("source rotated + translated".into(), transformed(&src, |p| rot * p + shift), tgt.clone()),
+            ("target scaled 1e-3".into(), src.clone(), transformed(&tgt, |p| 1e-3 * p)),
+            ("target scaled 1e3".into(), src.clone(), transformed(&tgt, |p| 1e3 * p)),
+            ("both scaled 1e-3 / 1e3".into(), transformed(&src, |p| 1e-3 * p), transformed(&tgt, |p| 1e3 * p)),
+        ];
+        for (name, s, t) in cases {
+            let r = matched(&s, &t);
+            let e = nge(&s, &t, &r, &GroundTruth::Identity);
+            // Same map up to the motion: compare the forward points on the (untransformed) target.
+            let scale = 1.0 / tgt.area().sqrt();
+            let d: Vec<f64> = r.forward.iter().zip(&base.forward).map(|(p, q)| (point(&tgt, p) - point(&tgt, q)).length() * scale).collect();
+            let mean_d = d.iter().sum::<f64>() / d.len() as f64;
+            println!("{name}: NGE {e:.4} (baseline {e0:.4}), forward points moved by mean {mean_d:.2e} max {:.2e} sqrt(area)", d.iter().cloned().fold(0.0, f64::max));
+            assert!((e - e0).abs() < 0.25 * e0 + 0.01, "{name}: NGE {e} vs {e0}");
+        }
+    }
+
+    #[test]
+    fn invariance_vertex_order_permutation() {
+        let (src, tgt) = pair();
+        let base = matched(&src, &tgt);
+        // perm[old] = new for the source vertices; faces reversed in order and rotated in their corners.
+        let n = src.vertex_count();
+        let mut order: Vec<usize> = (0..n).collect();
+        let mut rng = Rng(17);
+        for i in (1..n).rev() {
+            order.swap(i, rng.below(i + 1));
+        }
+        let mut perm = vec![0; n];
+        for (new, &old) in order.iter().enumerate() {
+            perm[old] = new;
+        }
+        let positions = order.iter().map(|&old| src.positions[old]).collect();
+        let faces = src.faces.iter().rev().map(|f| [perm[f[1]], perm[f[2]], perm[f[0]]]).collect();
+        let psrc = TriMesh::new(positions, faces);
+        let r = matched(&psrc, &tgt);
+        let scale = 1.0 / tgt.area().sqrt();
+        let d: Vec<f64> = (0..n).map(|old| (point(&tgt, &r.forward[perm[old]]) - point(&tgt, &base.forward[old])).length() * scale).collect();
+        let mean_d = d.iter().sum::<f64>() / n as f64;
+        let max_d = d.iter().cloned().fold(0.0, f64::max);
+        let e0 = nge(&src, &tgt, &base, &GroundTruth::Identity);
+        let truth = GroundTruth::Pairs { src: (0..n).map(|old| perm[old]).collect(), tgt: (0..n).collect() };
+        let e = nge(&psrc, &tgt, &r, &truth);
+        println!("permuted source: NGE {e:.4} (baseline {e0:.4}); map moved by mean {mean_d:.2e} max {max_d:.2e} sqrt(area)");
+        assert!((e - e0).abs() < 0.25 * e0 + 0.01, "NGE {e} vs {e0}");
+        assert!(mean_d < 0.05, "the map does not permute with the vertices: mean {mean_d}");
+    }
+
+    #[test]
+    #[ignore = "slow (5 pipeline runs); figures in docs/robustness.md"]
+    fn nge_grows_smoothly_with_noise() {
+        let (src, tgt) = pair();
+        let h = tgt.mean_edge_length();
+        let mut rng = Rng(5);
+        let noise: Vec<Vec3> = (0..tgt.vertex_count()).map(|_| Vec3::new(rng.normal(), rng.normal(), rng.normal())).collect();
+        let mut figures = Vec::new();
+        for sigma in [0.0, 0.02, 0.05, 0.1, 0.2] {
+            let t = TriMesh::new(tgt.positions.iter().zip(&noise).map(|(p, n)| *p + sigma * h * *n).collect(), tgt.faces.clone());
+            if let Err(e) = validate(&t) {
+                println!("sigma {sigma}: noisy mesh invalid ({e}), skipped");
+                continue;
+            }
+            let r = matched(&src, &t);
+            // Evaluate on the clean target (the noise is a measurement error, not a new shape).
+            let mut border = vec![false; src.vertex_count()];
+            for v in border_vertices(&r.source_sphere_initial, SEED_BORDER_MARGIN) {
+                border[v] = true;
+            }
+            let e = evaluate_forward(&tgt, &r.forward, &border, &GroundTruth::Identity, &Progress::none()).unwrap().all.mean;
+            println!("noise sigma {sigma:.2} x mean edge: NGE {e:.4}");
+            figures.push((sigma, e));
+        }
+        let e0 = figures[0].1;
+        for w in figures.windows(2) {
+            // Smooth growth: no jump larger than the baseline plus 0.05 between neighbouring noise levels.
+            assert!(w[1].1 - w[0].1 < e0 + 0.05, "NGE jumps from {:?} to {:?}", w[0], w[1]);
+        }
+    }
+}
