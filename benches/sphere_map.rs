@@ -4,62 +4,14 @@
 //! Run: `cargo bench --bench sphere_map` (native release). Skips what is absent. Set
 //! `SPHERE_BENCH_QUICK=1` to stop after the two headline meshes.
 
-use cubecorr::math::Vec3;
 use cubecorr::sphere::{sphere_map, SphereMapOptions};
+use cubecorr::mesh::io::{read_mesh_file, ReadOptions};
 use cubecorr::{Progress, TriMesh};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// Minimal OBJ / OFF reader (vertices and triangular faces only) so the bench does not depend on the
-/// I/O module.
-pub fn read_pub(path: &Path) -> Option<TriMesh> {
-    read(path)
-}
-
 fn read(path: &Path) -> Option<TriMesh> {
-    let text = std::fs::read_to_string(path).ok()?;
-    let mut pos = Vec::new();
-    let mut faces = Vec::new();
-    if path.extension()? == "off" {
-        let mut toks = text.split_whitespace().filter(|t| !t.is_empty());
-        let head = toks.next()?;
-        if head != "OFF" {
-            return None;
-        }
-        let nv: usize = toks.next()?.parse().ok()?;
-        let nf: usize = toks.next()?.parse().ok()?;
-        toks.next()?;
-        for _ in 0..nv {
-            let p: Vec<f64> = (0..3).map(|_| toks.next().and_then(|t| t.parse().ok())).collect::<Option<_>>()?;
-            pos.push(Vec3::new(p[0], p[1], p[2]));
-        }
-        for _ in 0..nf {
-            let k: usize = toks.next()?.parse().ok()?;
-            let idx: Vec<usize> = (0..k).map(|_| toks.next().and_then(|t| t.parse().ok())).collect::<Option<_>>()?;
-            for j in 1..k - 1 {
-                faces.push([idx[0], idx[j], idx[j + 1]]);
-            }
-        }
-    } else {
-        for line in text.lines() {
-            let mut it = line.split_whitespace();
-            match it.next() {
-                Some("v") => {
-                    let p: Vec<f64> = it.take(3).map(|t| t.parse().unwrap_or(f64::NAN)).collect();
-                    pos.push(Vec3::new(p[0], p[1], p[2]));
-                }
-                Some("f") => {
-                    let idx: Vec<usize> =
-                        it.map(|t| t.split('/').next().unwrap().parse::<usize>().unwrap() - 1).collect();
-                    for j in 1..idx.len() - 1 {
-                        faces.push([idx[0], idx[j], idx[j + 1]]);
-                    }
-                }
-                _ => {}
-            }
-        }
-    }
-    Some(TriMesh::new(pos, faces))
+    read_mesh_file(path, &ReadOptions::default()).ok().map(|l| l.mesh)
 }
 
 fn data() -> PathBuf {
@@ -87,11 +39,34 @@ fn run(name: &str, mesh: &TriMesh, opts: &SphereMapOptions, verbose: bool) -> Op
     Some((d.inverted_after_cmcf, d.inverted_final, d.area_distortion_cmcf, d.area_distortion_final, secs))
 }
 
+/// Default options, overridden by the JSON object in `SPHERE_OPTS` (merged one level deep, e.g.
+/// `{"authalic_options":{"memory":0}}`).
+fn options() -> SphereMapOptions {
+    let mut v = serde_json::to_value(SphereMapOptions::default()).unwrap();
+    if let Ok(text) = std::env::var("SPHERE_OPTS") {
+        let over: serde_json::Value = serde_json::from_str(&text).expect("SPHERE_OPTS is JSON");
+        for (k, x) in over.as_object().expect("object") {
+            match (v.get_mut(k), x) {
+                (Some(serde_json::Value::Object(dst)), serde_json::Value::Object(src)) => {
+                    for (k2, x2) in src {
+                        dst.insert(k2.clone(), x2.clone());
+                    }
+                }
+                _ => {
+                    v[k] = x.clone();
+                }
+            }
+        }
+        println!("options: {v}");
+    }
+    serde_json::from_value(v).expect("valid options")
+}
+
 fn main() {
-    let opts = SphereMapOptions::default();
+    let opts = options();
     let root = data();
     let headline = [root.join("sumner/cat-01.obj"), root.join("tosca5k/david0.off")];
-    for p in &headline {
+    for p in headline.iter().filter(|_| std::env::var("SPHERE_BENCH_SKIP_HEAD").is_err()) {
         match read(p) {
             Some(m) => {
                 run(p.file_name().unwrap().to_str().unwrap(), &m, &opts, true);
@@ -116,6 +91,10 @@ fn main() {
         }
     }
     files.sort();
+    if let Ok(filter) = std::env::var("SPHERE_BENCH_FILTER") {
+        let keys: Vec<&str> = filter.split(',').collect();
+        files.retain(|p| keys.iter().any(|k| p.to_string_lossy().contains(k)));
+    }
     println!("\n{:<22} {:>8} {:>8} {:>9} {:>9} {:>7}", "mesh", "inv_cmcf", "inv_fin", "dist_cmcf", "dist_fin", "secs");
     let (mut worst_inv, mut worst_dist, mut total_t, mut count) = (0usize, 0.0f64, 0.0, 0usize);
     for p in &files {

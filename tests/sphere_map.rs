@@ -3,6 +3,7 @@
 
 use cubecorr::math::{Mat3, Vec3};
 use cubecorr::sphere::{area_distortion, count_inverted, sphere_map, SphereMapOptions};
+use cubecorr::mesh::io::{read_mesh_file, ReadOptions};
 use cubecorr::{Progress, TriMesh};
 use std::path::{Path, PathBuf};
 
@@ -55,52 +56,8 @@ fn bumpy(subdiv: usize) -> TriMesh {
     m
 }
 
-/// Minimal OBJ / OFF reader (vertices and triangular faces only) so the bench does not depend on the
-/// I/O module.
 fn read(path: &Path) -> Option<TriMesh> {
-    let text = std::fs::read_to_string(path).ok()?;
-    let mut pos = Vec::new();
-    let mut faces = Vec::new();
-    if path.extension()? == "off" {
-        let mut toks = text.split_whitespace().filter(|t| !t.is_empty());
-        let head = toks.next()?;
-        if head != "OFF" {
-            return None;
-        }
-        let nv: usize = toks.next()?.parse().ok()?;
-        let nf: usize = toks.next()?.parse().ok()?;
-        toks.next()?;
-        for _ in 0..nv {
-            let p: Vec<f64> = (0..3).map(|_| toks.next().and_then(|t| t.parse().ok())).collect::<Option<_>>()?;
-            pos.push(Vec3::new(p[0], p[1], p[2]));
-        }
-        for _ in 0..nf {
-            let k: usize = toks.next()?.parse().ok()?;
-            let idx: Vec<usize> = (0..k).map(|_| toks.next().and_then(|t| t.parse().ok())).collect::<Option<_>>()?;
-            for j in 1..k - 1 {
-                faces.push([idx[0], idx[j], idx[j + 1]]);
-            }
-        }
-    } else {
-        for line in text.lines() {
-            let mut it = line.split_whitespace();
-            match it.next() {
-                Some("v") => {
-                    let p: Vec<f64> = it.take(3).map(|t| t.parse().unwrap_or(f64::NAN)).collect();
-                    pos.push(Vec3::new(p[0], p[1], p[2]));
-                }
-                Some("f") => {
-                    let idx: Vec<usize> =
-                        it.map(|t| t.split('/').next().unwrap().parse::<usize>().unwrap() - 1).collect();
-                    for j in 1..idx.len() - 1 {
-                        faces.push([idx[0], idx[j], idx[j + 1]]);
-                    }
-                }
-                _ => {}
-            }
-        }
-    }
-    Some(TriMesh::new(pos, faces))
+    read_mesh_file(path, &ReadOptions::default()).ok().map(|l| l.mesh)
 }
 
 fn data(rel: &str) -> PathBuf {

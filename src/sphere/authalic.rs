@@ -4,20 +4,20 @@
 //! proportional to its original area. This is a vertex-based optimisation (not the base method's density
 //! rasterisation + spherical-harmonic smoothing):
 //!
-//! - energy `E = sum_T alpha_T f(r_T)^2`, `r_T = Omega_T / (4 pi w_T)`, where `Omega_T` is the signed
+//! - energy `E = sum_T alpha_T ln(r_T)^2`, `r_T = Omega_T / (4 pi w_T)`, where `Omega_T` is the signed
 //!   spherical area `2 atan2(a.(b x c), 1 + a.b + b.c + c.a)` (sums to exactly 4 pi for any orientation-
-//!   preserving map of degree 1), `w_T` the original area fraction, `alpha_T = 1/#F` (uniform, the
-//!   default: the same weighting as the reported distortion) or `w_T` (area-weighted);
-//!   `f(r) = ln r` for `r >= r_floor`, continued linearly below (`ln r_floor + (r - r_floor)/r_floor`) so
-//!   that inverted triangles (`r <= 0`) have finite energy and a gradient that un-inverts them;
+//!   preserving map of degree 1), `w_T` the original area fraction, `alpha_T = w_T` (area-weighted, the
+//!   default) or `1/#F`; `E = +inf` when a face is inverted (a barrier: the log is scale-invariant, so
+//!   regions compressed by e^-40 get the same relative push as mildly compressed ones);
 //! - Sobolev (H^1) preconditioned gradient: the tangential Euclidean gradient is smoothed by solving
 //!   `(S + eps M) D = g` with the cotangent stiffness `S` and lumped mass `M` of the current spherical
 //!   mesh (3 right-hand sides, one sparse Cholesky, refactored numerically every
 //!   `preconditioner_refresh` iterations). Its solutions are locally affine in compressed clusters, so
 //!   a step dilates a cluster as a whole instead of only pulling at its boundary;
-//! - step `x_i <- normalize(x_i - t D_i)` (tangential part of `D`), with a backtracking line search that
-//!   rejects any step that increases the energy or the number of inverted triangles (and, once there are
-//!   none, any step that creates one). Inversions left by the curvature flow are removed on the way.
+//! - L-BFGS with that preconditioner as initial inverse Hessian; step `x_i <- normalize(x_i + t d_i)`
+//!   along the tangential direction, with a backtracking line search. The energy is infinite for an
+//!   inverted face, so no accepted step inverts one; inversions left by the curvature flow are removed
+//!   first by [`super::untangle::untangle`].
 //!
 //! Inverted spherical triangle: `a.(b x c) <= 0` for a counter-clockwise face.
 
@@ -28,62 +28,49 @@ use crate::progress::Progress;
 
 /// Parameters of [`authalic_evolution`].
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct AuthalicOptions {
-    /// Maximum number of iterations (gradient steps). Default 100.
+    /// Maximum number of iterations (L-BFGS steps). Default 300.
     pub max_iterations: usize,
-    /// Stop when the relative energy decrease over the last 10 accepted iterations is below 10 times this
-    /// (dimensionless), once no triangle is inverted. Default 1e-3.
+    /// Stop when the relative energy decrease over the last 10 iterations is below this
+    /// (dimensionless). Default 1e-3.
     pub tolerance: Real,
-    /// Never stop on the tolerance before this many iterations: the first iterations, while compressed
-    /// regions open up, can decrease the energy slowly before it drops. Default 60.
-    pub min_iterations: usize,
-    /// Weight faces by original area (`true`, default) or uniformly (`false`). Measured on Sumner cat-01
-    /// (80 iterations): area-weighted reaches a distortion of 0.17, uniform 1.0 (it over-weights the many
-    /// tiny compressed faces and the preconditioner matches it worse).
+    /// Also stop once the energy (area-weighted mean of `ln(r)^2`) is below this (dimensionless).
+    /// Default 1e-3 (an area-weighted RMS log ratio of 0.03).
+    pub energy_target: Real,
+    /// Weight faces by original area (`true`, default) or uniformly (`false`). Measured on Sumner cat-01:
+    /// area-weighted reaches the lower (unweighted) distortion; uniform over-weights the many tiny
+    /// compressed faces.
     pub area_weighted: bool,
     /// `eps` of the H^1 preconditioner `S + eps M` on the unit sphere (1 / steradian). Default 1.0.
     pub preconditioner_eps: Real,
-    /// Refactor the preconditioner every this many iterations (>= 1). Default 2.
+    /// Refactor the preconditioner every this many iterations (>= 1). Default 4.
     pub preconditioner_refresh: usize,
-    /// Area ratio below which the log penalty continues linearly (dimensionless). Default 1e-12.
-    pub ratio_floor: Real,
-    /// Largest k-ring grown around inverted triangles by the local repair that runs first. Default 6.
-    pub repair_rings: usize,
-    /// Descent direction. Default [`AuthalicDirection::Sobolev`] (the log-diffusion direction is not a
-    /// descent direction of the energy near inversions and stalls on the real data).
-    pub direction: AuthalicDirection,
-    /// Log area ratios are clamped to +-this before the diffusion solve (dimensionless). Default 4.
-    pub log_clamp: Real,
+    /// Number of (s, y) pairs of the L-BFGS memory; 0 gives preconditioned gradient descent. Default 0
+    /// (measured: L-BFGS with this preconditioner reached a 10-20x higher distortion than plain
+    /// preconditioned descent in the same 300 iterations, see docs/sphere_map.md).
+    pub memory: usize,
     /// Largest vertex move of one step on the unit sphere (radians). Default 0.3.
     pub max_step: Real,
+    /// Largest ring count grown around a cluster of inverted triangles by the untangler
+    /// ([`super::untangle::untangle`]) that runs first. Default 40.
+    pub untangle_rings: usize,
 }
 
 impl Default for AuthalicOptions {
     fn default() -> Self {
         Self {
-            max_iterations: 100,
+            max_iterations: 300,
             tolerance: 1e-3,
-            min_iterations: 60,
+            energy_target: 1e-3,
             area_weighted: true,
             preconditioner_eps: 1.0,
-            preconditioner_refresh: 2,
-            ratio_floor: 1e-12,
+            preconditioner_refresh: 4,
+            memory: 0,
             max_step: 0.3,
-            direction: AuthalicDirection::Sobolev,
-            log_clamp: 4.0,
-            repair_rings: 6,
+            untangle_rings: 40,
         }
     }
-}
-
-/// How [`authalic_evolution`] picks its descent direction.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub enum AuthalicDirection {
-    /// Velocity `grad phi` with `-Laplace phi = ln r` (zero mean, clamped), so that `d ln r / dt = -ln r`:
-    /// every log area ratio decays at the same rate however compressed its region is.
-    LogDiffusion,
-    /// H^1 (Sobolev) smoothed gradient of the energy.
-    Sobolev,
 }
 
 /// What [`authalic_evolution`] did.
@@ -91,15 +78,15 @@ pub enum AuthalicDirection {
 pub struct AuthalicReport {
     /// Iterations with an accepted step.
     pub iterations: usize,
-    /// Energy before and after.
+    /// Energy before (after untangling).
     pub energy_initial: Real,
     /// Energy after.
     pub energy_final: Real,
     /// Inverted triangles before.
     pub inverted_initial: usize,
-    /// Inverted triangles after the local repair (before the descent).
-    pub inverted_after_repair: usize,
-    /// Inverted triangles after.
+    /// Patches re-embedded by the untangler.
+    pub untangle_patches: usize,
+    /// Inverted triangles after (always 0 on success).
     pub inverted_final: usize,
 }
 
@@ -121,51 +108,42 @@ struct Problem<'a> {
     /// 4 pi w_T.
     target: Vec<Real>,
     alpha: Vec<Real>,
-    floor: Real,
 }
 
 impl Problem<'_> {
-    #[inline]
-    fn f(&self, r: Real) -> (Real, Real) {
-        if r >= self.floor {
-            (r.ln(), 1.0 / r)
-        } else {
-            (self.floor.ln() + (r - self.floor) / self.floor, 1.0 / self.floor)
-        }
-    }
-
-    /// (energy, inverted count).
-    fn energy(&self, x: &[Vec3]) -> (Real, usize) {
+    /// Energy `sum alpha_T ln(r_T)^2`, infinite when a face is inverted or degenerate.
+    fn energy(&self, x: &[Vec3]) -> Real {
         let mut e = 0.0;
-        let mut inv = 0;
         for (t, f) in self.faces.iter().enumerate() {
             let (a, b, c) = (x[f[0]], x[f[1]], x[f[2]]);
-            if !(orient(a, b, c) > 0.0) {
-                inv += 1;
+            let num = orient(a, b, c);
+            if !(num > 0.0) {
+                return Real::INFINITY;
             }
-            let r = spherical_triangle_area(a, b, c) / self.target[t];
-            let (v, _) = self.f(r);
-            e += self.alpha[t] * v * v;
+            let omega = 2.0 * num.atan2(1.0 + a.dot(b) + b.dot(c) + c.dot(a));
+            let l = (omega / self.target[t]).ln();
+            e += self.alpha[t] * l * l;
         }
-        (e, inv)
+        e
     }
 
-    /// Tangential Euclidean gradient, #V (written into `g`).
+    /// Tangential Euclidean gradient, #V (written into `g`). Positions must be inversion-free.
     fn gradient(&self, x: &[Vec3], g: &mut [Vec3]) {
         g.iter_mut().for_each(|v| *v = Vec3::ZERO);
         for (t, f) in self.faces.iter().enumerate() {
             let (a, b, c) = (x[f[0]], x[f[1]], x[f[2]]);
-            let num = orient(a, b, c);
+            let (ab, bc, ca) = (b - a, c - b, a - c);
+            let num = a.dot(ab.cross(-ca));
             let den = 1.0 + a.dot(b) + b.dot(c) + c.dot(a);
             let omega = 2.0 * num.atan2(den);
-            let r = omega / self.target[t];
-            let (v, dv) = self.f(r);
-            // dE/dOmega
-            let de = 2.0 * self.alpha[t] * v * dv / self.target[t];
+            let l = (omega / self.target[t]).ln();
+            // dE/dOmega = 2 alpha l / Omega; dOmega/dnum = 2 den / (num^2 + den^2), etc.
+            let de = 2.0 * self.alpha[t] * l / omega;
             let k = de * 2.0 / (num * num + den * den);
-            g[f[0]] += k * (den * b.cross(c) - num * (b + c));
-            g[f[1]] += k * (den * c.cross(a) - num * (c + a));
-            g[f[2]] += k * (den * a.cross(b) - num * (a + b));
+            // b x c = b x (c - b) etc., evaluated from differences for precision on tiny faces.
+            g[f[0]] += k * (den * b.cross(bc) - num * (b + c));
+            g[f[1]] += k * (den * c.cross(ca) - num * (c + a));
+            g[f[2]] += k * (den * a.cross(ab) - num * (a + b));
         }
         for (gi, xi) in g.iter_mut().zip(x) {
             *gi -= gi.dot(*xi) * *xi;
@@ -173,119 +151,53 @@ impl Problem<'_> {
     }
 }
 
-/// Gradient of the P1 function `phi` on the (planar chord) triangle (p0, p1, p2).
-#[inline]
-fn face_gradient(p: [Vec3; 3], phi: [Real; 3]) -> Vec3 {
-    let n = (p[1] - p[0]).cross(p[2] - p[0]);
-    let nn = n.length_squared();
-    if !(nn > 0.0) {
-        return Vec3::ZERO;
+/// Clamps vector lengths of `dir` to 10x their 99th percentile; updates `max_len`.
+fn clamp_outliers(dir: &mut [Vec3], max_len: &mut Real) {
+    let mut lens: Vec<Real> = dir.iter().map(|d| d.length()).collect();
+    if lens.is_empty() {
+        return;
     }
-    (phi[0] * n.cross(p[2] - p[1]) + phi[1] * n.cross(p[0] - p[2]) + phi[2] * n.cross(p[1] - p[0])) / nn
+    let k = (lens.len() * 99 / 100).min(lens.len() - 1);
+    let (_, q, _) = lens.select_nth_unstable_by(k, |a, b| a.total_cmp(b));
+    let cap = 10.0 * *q;
+    if !(cap > 0.0) || !(*max_len > cap) {
+        return;
+    }
+    for d in dir.iter_mut() {
+        let l = d.length();
+        if l > cap {
+            *d *= cap / l;
+        }
+    }
+    *max_len = cap;
 }
 
-/// Removes inverted triangles by local moves: every vertex of an inverted face (and, if that is not
-/// enough, of a growing k-ring around them, up to `max_rings`) is moved to the tangential average of its
-/// neighbours (computed in differences, so tiny clusters keep their precision), and a move is kept only
-/// when it lowers the number of inverted faces around the vertex (or keeps it, while some remain). The
-/// global count never increases. Returns the number of inverted triangles left.
-pub fn repair_inversions(positions: &mut [Vec3], faces: &[[usize; 3]], max_rings: usize) -> usize {
-    let n = positions.len();
-    let inverted = |x: &[Vec3], f: &[usize; 3]| !(orient(x[f[0]], x[f[1]], x[f[2]]) > 0.0);
-    let count = |x: &[Vec3]| faces.iter().filter(|f| inverted(x, f)).count();
-    let mut left = count(positions);
-    if left == 0 {
-        return 0;
-    }
-    let mut nbrs: Vec<Vec<usize>> = vec![Vec::new(); n];
-    let mut vfaces: Vec<Vec<usize>> = vec![Vec::new(); n];
-    for (t, f) in faces.iter().enumerate() {
-        for a in 0..3 {
-            let (i, j) = (f[a], f[(a + 1) % 3]);
-            if !nbrs[i].contains(&j) {
-                nbrs[i].push(j);
-            }
-            if !nbrs[j].contains(&i) {
-                nbrs[j].push(i);
-            }
-            vfaces[f[a]].push(t);
-        }
-    }
-    let local = |x: &[Vec3], v: usize| vfaces[v].iter().filter(|&&t| inverted(x, &faces[t])).count();
-    for rings in 0..=max_rings {
-        let mut mark = vec![false; n];
-        let mut region: Vec<usize> = Vec::new();
-        for f in faces {
-            if inverted(positions, f) {
-                for &v in f {
-                    if !mark[v] {
-                        mark[v] = true;
-                        region.push(v);
-                    }
-                }
-            }
-        }
-        let mut frontier = region.clone();
-        for _ in 0..rings {
-            let mut next = Vec::new();
-            for &v in &frontier {
-                for &w in &nbrs[v] {
-                    if !mark[w] {
-                        mark[w] = true;
-                        next.push(w);
-                    }
-                }
-            }
-            region.extend_from_slice(&next);
-            frontier = next;
-        }
-        for _ in 0..50 {
-            let mut moved = false;
-            for &v in &region {
-                let before = local(positions, v);
-                let p = positions[v];
-                let mut d = Vec3::ZERO;
-                for &w in &nbrs[v] {
-                    d += positions[w] - p;
-                }
-                d /= nbrs[v].len().max(1) as Real;
-                d -= d.dot(p) * p;
-                let cand = (p + d).normalize_or(p);
-                if cand == p {
-                    continue;
-                }
-                positions[v] = cand;
-                let after = local(positions, v);
-                if after < before || (after == before && before > 0) {
-                    moved |= after < before;
-                } else {
-                    positions[v] = p;
-                }
-            }
-            left = count(positions);
-            if left == 0 || !moved {
-                break;
-            }
-        }
-        if left == 0 {
-            break;
-        }
-    }
-    left
+fn dot3(a: &[Vec3], b: &[Vec3]) -> Real {
+    a.iter().zip(b).map(|(x, y)| x.dot(*y)).sum()
 }
 
 /// Flows `positions` (#V unit vectors, modified in place) towards spherical triangle areas proportional
 /// to `face_weights` (#F, original area fractions summing to 1).
 ///
+/// First removes inverted triangles with [`super::untangle::untangle`] (weights from `original`, #V input
+/// positions). Then minimises `E = sum_T alpha_T ln(r_T)^2` (`r_T = Omega_T / (4 pi w_T)`, `Omega_T` the
+/// spherical area, `alpha_T = w_T` or `1/#F`) by L-BFGS whose initial inverse Hessian is the H^1
+/// preconditioner `(S + eps M)^-1` of the current spherical mesh (cotangent stiffness and lumped mass,
+/// refactored every `preconditioner_refresh` iterations), steps `x_i <- normalize(x_i + t d_i)` along the
+/// tangential direction, and a backtracking (Armijo) line search. `E` is infinite for an inverted face,
+/// so no accepted step ever inverts one: the result is inversion-free.
+///
 /// Progress is reported as `(progress_stage, iteration / max_iterations)`.
 ///
 /// # Errors
-/// [`crate::NumericalError::NotPositiveDefinite`] if the preconditioner cannot be factored;
+/// [`crate::NumericalError::NotConverged`] when inverted triangles cannot be untangled;
+/// [`crate::NumericalError::NotPositiveDefinite`] if a system cannot be factored;
 /// [`crate::Error::Cancelled`] from `progress`.
 pub fn authalic_evolution(
     positions: &mut [Vec3],
     faces: &[[usize; 3]],
     face_weights: &[Real],
+    original: &[Vec3],
     opts: &AuthalicOptions,
     progress: &Progress,
     progress_stage: &str,
@@ -297,39 +209,46 @@ pub fn authalic_evolution(
         faces,
         target: face_weights.iter().map(|w| four_pi * w).collect(),
         alpha: if opts.area_weighted { face_weights.to_vec() } else { vec![1.0 / nf as Real; nf] },
-        floor: opts.ratio_floor.max(1e-12),
     };
-    let inverted_before = positions.len().min(
-        faces.iter().filter(|f| !(orient(positions[f[0]], positions[f[1]], positions[f[2]]) > 0.0)).count(),
-    );
-    if inverted_before > 0 {
-        repair_inversions(positions, faces, opts.repair_rings);
-    }
-    let (mut energy, mut inverted) = problem.energy(positions);
+    progress.report(progress_stage, 0.0)?;
+    let un = super::untangle::untangle(positions, faces, original, opts.untangle_rings)?;
+    let mut energy = problem.energy(positions);
     let mut report = AuthalicReport {
         energy_initial: energy,
-        inverted_initial: inverted_before,
-        inverted_after_repair: inverted,
+        inverted_initial: un.inverted_initial,
+        untangle_patches: un.patches,
         ..Default::default()
     };
+    if !energy.is_finite() {
+        return Err(crate::NumericalError::Diverged {
+            stage: "authalic evolution",
+            message: "degenerate spherical triangles after untangling".into(),
+        }
+        .into());
+    }
     let pattern = FemPattern::from_faces(n, faces);
     let mut values = vec![0.0; pattern.nnz()];
     let mut chol: Option<SparseCholesky> = None;
     let mut g = vec![Vec3::ZERO; n];
+    let mut g_new = vec![Vec3::ZERO; n];
     let mut rhs = vec![0.0; 3 * n];
     let mut trial = vec![Vec3::ZERO; n];
     let mut dir = vec![Vec3::ZERO; n];
-    let mut face_log = vec![0.0; nf];
-    let mut face_area = vec![0.0; nf];
-    let mut t: Real = 1.0;
+    let mut s_hist: Vec<Vec<Vec3>> = Vec::new();
+    let mut y_hist: Vec<Vec<Vec3>> = Vec::new();
+    let mut rho_hist: Vec<Real> = Vec::new();
     let mut history: Vec<Real> = vec![energy];
     let refresh = opts.preconditioner_refresh.max(1);
-    progress.report(progress_stage, 0.0)?;
+    let mean_m = four_pi / n.max(1) as Real;
+    problem.gradient(positions, &mut g);
+    let mut t_prev = Real::INFINITY;
     for it in 0..opts.max_iterations {
+        if energy < opts.energy_target {
+            break;
+        }
         if it % refresh == 0 || chol.is_none() {
             cotan_stiffness_into(positions, faces, &pattern, &mut values);
             let m = crate::operators::lumped_mass_of(positions, faces);
-            let mean_m = four_pi / n.max(1) as Real;
             for (i, &s) in pattern.diagonal_slots().iter().enumerate() {
                 values[s] += opts.preconditioner_eps * m[i] + 1e-9 * mean_m;
             }
@@ -338,105 +257,144 @@ pub fn authalic_evolution(
                 None => chol = Some(SparseCholesky::new(&pattern.to_csc(values.clone()))?),
             }
         }
-        let mut max_len: Real = 0.0;
-        if opts.direction == AuthalicDirection::Sobolev {
-            problem.gradient(positions, &mut g);
+        let precondition = |v: &mut [Vec3], rhs: &mut [Real]| {
             for i in 0..n {
                 for d in 0..3 {
-                    rhs[d * n + i] = g[i][d];
+                    rhs[d * n + i] = v[i][d];
                 }
             }
-            chol.as_ref().expect("factored").solve_columns_in_place(&mut rhs, 3);
+            chol.as_ref().expect("factored").solve_columns_in_place(rhs, 3);
             for i in 0..n {
-                let p = positions[i];
-                let mut v = Vec3::new(rhs[i], rhs[n + i], rhs[2 * n + i]);
-                v -= v.dot(p) * p;
-                max_len = max_len.max(v.length());
-                dir[i] = v;
+                v[i] = Vec3::new(rhs[i], rhs[n + i], rhs[2 * n + i]);
             }
-        } else {
-            // Log-ratio diffusion: -Lap phi = clamp(ln r) (zero mean), velocity grad phi, div = -ln r.
-            let mut sum_a = 0.0;
-            let mut sum_al = 0.0;
-            for (t, f) in faces.iter().enumerate() {
-                let (a, b, c) = (positions[f[0]], positions[f[1]], positions[f[2]]);
-                let r = spherical_triangle_area(a, b, c) / problem.target[t];
-                let l = problem.f(r).0.clamp(-opts.log_clamp, opts.log_clamp);
-                let area = crate::math::triangle_area(a, b, c);
-                face_log[t] = l;
-                face_area[t] = area;
-                sum_a += area;
-                sum_al += area * l;
-            }
-            let mean = if sum_a > 0.0 { sum_al / sum_a } else { 0.0 };
-            let phi = &mut rhs[..n];
-            phi.iter_mut().for_each(|v| *v = 0.0);
-            for (t, f) in faces.iter().enumerate() {
-                let q = face_area[t] * (face_log[t] - mean) / 3.0;
-                for &i in f {
-                    phi[i] += q;
-                }
-            }
-            chol.as_ref().expect("factored").solve_in_place(phi);
-            let mut acc = vec![Vec3::ZERO; n];
-            let mut wsum = vec![0.0; n];
-            for (t, f) in faces.iter().enumerate() {
-                let p = [positions[f[0]], positions[f[1]], positions[f[2]]];
-                let gr = face_gradient(p, [phi[f[0]], phi[f[1]], phi[f[2]]]);
-                for &i in f {
-                    acc[i] += face_area[t] * gr;
-                    wsum[i] += face_area[t];
-                }
-            }
-            for i in 0..n {
-                let p = positions[i];
-                let mut v = if wsum[i] > 0.0 { -acc[i] / wsum[i] } else { Vec3::ZERO };
-                v -= v.dot(p) * p;
-                max_len = max_len.max(v.length());
-                dir[i] = v;
+        };
+        // L-BFGS two-loop recursion: dir = -H g.
+        dir.copy_from_slice(&g);
+        let k = s_hist.len();
+        let mut alphas = vec![0.0; k];
+        for j in (0..k).rev() {
+            let a = rho_hist[j] * dot3(&s_hist[j], &dir);
+            alphas[j] = a;
+            for (d, y) in dir.iter_mut().zip(&y_hist[j]) {
+                *d -= a * *y;
             }
         }
-        if !(max_len > 0.0) || !max_len.is_finite() {
+        precondition(&mut dir, &mut rhs);
+        if k > 0 {
+            // Scale the preconditioner by s.y / y.P^-1 y of the newest pair.
+            let mut py = y_hist[k - 1].clone();
+            precondition(&mut py, &mut rhs);
+            let yy = dot3(&y_hist[k - 1], &py);
+            if yy > 0.0 {
+                let gamma = 1.0 / (rho_hist[k - 1] * yy);
+                dir.iter_mut().for_each(|d| *d *= gamma);
+            }
+        }
+        for j in 0..k {
+            let b = rho_hist[j] * dot3(&y_hist[j], &dir);
+            for (d, s) in dir.iter_mut().zip(&s_hist[j]) {
+                *d += (alphas[j] - b) * *s;
+            }
+        }
+        let mut max_len: Real = 0.0;
+        for i in 0..n {
+            let p = positions[i];
+            let mut v = -dir[i];
+            v -= v.dot(p) * p;
+            max_len = max_len.max(v.length());
+            dir[i] = v;
+        }
+        // Per-vertex cap: lengths above 10x the 99th percentile (round-off dominated, on faces compressed
+        // to the precision limit) are clamped so they do not dictate the step of every other vertex.
+        clamp_outliers(&mut dir, &mut max_len);
+        let mut slope = dot3(&g, &dir);
+        if !(slope < 0.0) {
+            // Not a descent direction: restart from the preconditioned gradient.
+            s_hist.clear();
+            y_hist.clear();
+            rho_hist.clear();
+            dir.copy_from_slice(&g);
+            precondition(&mut dir, &mut rhs);
+            max_len = 0.0;
+            for i in 0..n {
+                let p = positions[i];
+                let mut v = -dir[i];
+                v -= v.dot(p) * p;
+                max_len = max_len.max(v.length());
+                dir[i] = v;
+            }
+            clamp_outliers(&mut dir, &mut max_len);
+            slope = dot3(&g, &dir);
+        }
+        if !(max_len > 0.0) || !max_len.is_finite() || !(slope < 0.0) {
             break;
         }
-        // Backtracking line search.
-        t = (t * 2.0).min(opts.max_step / max_len);
+        let cap = opts.max_step / max_len;
+        let mut t: Real = if k == 0 { (2.0 * t_prev).min(cap) } else { cap.min(1.0) };
         let mut accepted = false;
-        for _ in 0..40 {
+        for _ in 0..50 {
             for i in 0..n {
-                trial[i] = (positions[i] - t * dir[i]).normalize_or(positions[i]);
+                trial[i] = (positions[i] + t * dir[i]).normalize_or(positions[i]);
             }
-            let (e, inv) = problem.energy(&trial);
-            if e < energy && (inv == 0 || inverted > 0) {
-                let rel = (energy - e) / energy.max(Real::MIN_POSITIVE);
-                positions.copy_from_slice(&trial);
-                energy = e;
-                inverted = inv;
-                accepted = true;
-                report.iterations = it + 1;
-                history.push(energy);
-                let window = 10;
-                let stalled = history.len() > window && {
-                    let old = history[history.len() - 1 - window];
-                    (old - energy) / old.max(Real::MIN_POSITIVE) < opts.tolerance * window as Real
-                };
-                let _ = rel;
-                if stalled && inverted == 0 && it + 1 >= opts.min_iterations {
-                    report.energy_final = energy;
-                    report.inverted_final = inverted;
-                    progress.report(progress_stage, 1.0)?;
-                    return Ok(report);
+            let e = problem.energy(&trial);
+            if e <= energy + 1e-4 * t * slope && e < energy {
+                problem.gradient(&trial, &mut g_new);
+                let mut s: Vec<Vec3> = (0..n).map(|i| trial[i] - positions[i]).collect();
+                let mut y: Vec<Vec3> = (0..n).map(|i| g_new[i] - g[i]).collect();
+                // Transport into the new tangent planes (projection).
+                for i in 0..n {
+                    let p = trial[i];
+                    let (si, yi) = (s[i], y[i]);
+                    s[i] = si - si.dot(p) * p;
+                    y[i] = yi - yi.dot(p) * p;
                 }
+                let sy = dot3(&s, &y);
+                if opts.memory > 0 && sy > 1e-12 * dot3(&s, &s).sqrt() * dot3(&y, &y).sqrt() {
+                    if s_hist.len() == opts.memory {
+                        s_hist.remove(0);
+                        y_hist.remove(0);
+                        rho_hist.remove(0);
+                    }
+                    s_hist.push(s);
+                    y_hist.push(y);
+                    rho_hist.push(1.0 / sy);
+                }
+                positions.copy_from_slice(&trial);
+                std::mem::swap(&mut g, &mut g_new);
+                energy = e;
+                t_prev = t;
+                accepted = true;
                 break;
             }
             t *= 0.5;
         }
-        progress.report(progress_stage, (it + 1) as Real / opts.max_iterations as Real)?;
+        progress.report(progress_stage, (it + 1) as Real / opts.max_iterations.max(1) as Real)?;
         if !accepted {
-            break;
+            if std::env::var("UNTANGLE_DEBUG").is_ok() {
+                let rs: Vec<Real> = faces.iter().enumerate().map(|(t, f)| spherical_triangle_area(positions[f[0]], positions[f[1]], positions[f[2]]) / problem.target[t]).collect();
+                let mn = rs.iter().cloned().fold(Real::INFINITY, Real::min);
+                eprintln!("authalic stall at it {it}: energy {energy:e}, max_len {max_len:e}, slope {slope:e}, t {t:e}, min r {mn:e}");
+            }
+            if s_hist.is_empty() {
+                break;
+            }
+            s_hist.clear();
+            y_hist.clear();
+            rho_hist.clear();
+            continue;
+        }
+        report.iterations += 1;
+        history.push(energy);
+        let window = 10;
+        if history.len() > window {
+            let old = history[history.len() - 1 - window];
+            if (old - energy) / old.max(Real::MIN_POSITIVE) < opts.tolerance {
+                break;
+            }
         }
     }
     report.energy_final = energy;
-    report.inverted_final = inverted;
+    report.inverted_final = faces.iter().filter(|f| !(orient(positions[f[0]], positions[f[1]], positions[f[2]]) > 0.0)).count();
+    progress.report(progress_stage, 1.0)?;
     Ok(report)
 }

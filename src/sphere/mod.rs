@@ -20,8 +20,10 @@
 pub mod authalic;
 pub mod cmcf;
 pub mod moebius;
+pub mod untangle;
 
-pub use authalic::{authalic_evolution, orient, spherical_triangle_area, AuthalicDirection, AuthalicOptions, AuthalicReport};
+pub use authalic::{authalic_evolution, orient, spherical_triangle_area, AuthalicOptions, AuthalicReport};
+pub use untangle::{untangle, UntangleReport};
 pub use cmcf::{conformalized_mcf, CmcfResult};
 pub use moebius::{moebius_centre, moebius_inversion, spherical_centre};
 
@@ -94,6 +96,8 @@ pub struct SphereDiagnostics {
     pub cmcf_steps_run: usize,
     /// Authalic iterations with an accepted step (0 when disabled).
     pub authalic_iterations: usize,
+    /// Patches re-embedded by the untangler before the authalic descent (0 when disabled).
+    pub untangle_patches: usize,
     /// Wall-clock seconds per stage ("cmcf", "moebius", "authalic").
     pub stage_seconds: Vec<(String, f64)>,
 }
@@ -184,8 +188,8 @@ fn check_options(opts: &SphereMapOptions) -> Result<()> {
         return bad("cmcf_steps", "must be >= 1");
     }
     let a = &opts.authalic_options;
-    if !(a.preconditioner_eps > 0.0) || !(a.ratio_floor > 0.0 && a.ratio_floor < 1.0) || !(a.max_step > 0.0) {
-        return bad("authalic_options", "preconditioner_eps and max_step must be > 0, ratio_floor in (0, 1)");
+    if !(a.preconditioner_eps > 0.0) || !(a.max_step > 0.0) || !(a.tolerance >= 0.0) || !(a.energy_target >= 0.0) {
+        return bad("authalic_options", "preconditioner_eps and max_step must be > 0, tolerance and energy_target >= 0");
     }
     Ok(())
 }
@@ -228,16 +232,19 @@ pub fn sphere_map(mesh: &TriMesh, opts: &SphereMapOptions, progress: &Progress) 
     timer.mark("moebius");
     let area_distortion_cmcf = area_distortion(mesh, &positions);
     let mut authalic_iterations = 0;
+    let mut untangle_patches = 0;
     if opts.authalic {
         let rep = authalic_evolution(
             &mut positions,
             &mesh.faces,
             &weights,
+            &mesh.positions,
             &opts.authalic_options,
             progress,
             STAGE_AUTHALIC,
         )?;
         authalic_iterations = rep.iterations;
+        untangle_patches = rep.untangle_patches;
         timer.mark("authalic");
     }
     let diagnostics = SphereDiagnostics {
@@ -247,6 +254,7 @@ pub fn sphere_map(mesh: &TriMesh, opts: &SphereMapOptions, progress: &Progress) 
         area_distortion_final: area_distortion(mesh, &positions),
         cmcf_steps_run: flow.steps_run,
         authalic_iterations,
+        untangle_patches,
         stage_seconds: timer.stages,
     };
     Ok(SphereMap { positions, diagnostics })
