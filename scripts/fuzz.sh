@@ -37,8 +37,11 @@ else
     mapfile -t targets < <(cargo +nightly fuzz list)
 fi
 
+# Build every target once, then run the libFuzzer binaries directly: `cargo fuzz run` would re-check (and,
+# while the crate is being edited, rebuild) before each target.
 # shellcheck disable=SC2086
 cargo +nightly fuzz build -O $FUZZ_FLAGS >&2
+bin_dir="fuzz/target/$(rustc -vV | sed -n 's/^host: //p')/release"
 mkdir -p fuzz/logs
 [ -f fuzz/logs/summary.tsv ] || printf 'date\ttarget\tseconds\texecutions\tcorpus_files\tcorpus_bytes\tcoverage\tresult\n' > fuzz/logs/summary.tsv
 status=0
@@ -47,8 +50,8 @@ for t in "${targets[@]}"; do
     log="fuzz/logs/$t.log"
     echo "fuzz.sh: $t for ${FUZZ_SECONDS}s" >&2
     result=ok
-    # shellcheck disable=SC2086
-    if ! cargo +nightly fuzz run -O $FUZZ_FLAGS "$t" "fuzz/corpus/$t" -- \
+    mkdir -p "fuzz/artifacts/$t"
+    if ! "$bin_dir/$t" "fuzz/corpus/$t" -artifact_prefix="fuzz/artifacts/$t/" \
         -max_total_time="$FUZZ_SECONDS" -max_len="$FUZZ_MAX_LEN" -timeout=10 -rss_limit_mb=2048 \
         -print_final_stats=1 >"$log" 2>&1; then
         result=CRASH

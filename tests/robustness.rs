@@ -692,3 +692,30 @@ mod invariance {
         }
     }
 }
+
+/// Large meshes for the peak-RSS measurements of docs/robustness.md:
+/// `CUBECORR_LARGE_DIR=/tmp cargo test --release --test robustness write_large_meshes -- --ignored`.
+#[test]
+#[ignore = "writes large files; used for the peak-RSS figures"]
+fn write_large_meshes() {
+    use cubecorr::mesh::generate::{creature, icosphere, pose, CreatureParams, Pose};
+    use cubecorr::mesh::io::write_mesh;
+    let Ok(dir) = std::env::var("CUBECORR_LARGE_DIR") else {
+        println!("CUBECORR_LARGE_DIR is not set: nothing written");
+        return;
+    };
+    let dir = std::path::PathBuf::from(dir);
+    let params = CreatureParams::default();
+    let res: usize = std::env::var("CUBECORR_LARGE_RES").ok().and_then(|s| s.parse().ok()).unwrap_or(300);
+    let rest = creature(&params, res);
+    let meshes = [
+        ("icosphere7.ply", icosphere(7)),
+        (&*format!("creature{res}-walk.ply"), pose(&rest, &params, &Pose::walk())),
+        (&*format!("creature{res}-sit.ply"), pose(&rest, &params, &Pose::sit())),
+    ];
+    for (name, m) in meshes {
+        assert!(validate(&m).is_ok(), "{name}");
+        std::fs::write(dir.join(name), write_mesh(&m, Format::Ply).unwrap()).unwrap();
+        println!("{name}: {} vertices, {} faces", m.vertex_count(), m.face_count());
+    }
+}
