@@ -68,6 +68,29 @@ pub trait ShiftInvertOperator {
     /// # Errors
     /// Any failure of the underlying solver; it is passed through.
     fn shifted_solve_in_place(&self, x: &mut [f64]) -> Result<()>;
+
+    /// `Y = M X` for `ncols` column-major vectors (`x`, `y`: `n x ncols`). The default applies
+    /// [`ShiftInvertOperator::mass_mul`] column by column; implementations may fuse the columns.
+    fn mass_mul_columns(&self, x: &[f64], y: &mut [f64], ncols: usize) {
+        let n = self.dim();
+        for c in 0..ncols {
+            self.mass_mul(&x[c * n..(c + 1) * n], &mut y[c * n..(c + 1) * n]);
+        }
+    }
+
+    /// `X <- (S - sigma M)^-1 X` for `ncols` column-major vectors (`x`: `n x ncols`). The default applies
+    /// [`ShiftInvertOperator::shifted_solve_in_place`] column by column; implementations may use a
+    /// multi-right-hand-side solve.
+    ///
+    /// # Errors
+    /// Any failure of the underlying solver; it is passed through.
+    fn shifted_solve_columns_in_place(&self, x: &mut [f64], ncols: usize) -> Result<()> {
+        let n = self.dim();
+        for c in 0..ncols {
+            self.shifted_solve_in_place(&mut x[c * n..(c + 1) * n])?;
+        }
+        Ok(())
+    }
 }
 
 /// Options of the generic shift-invert Lanczos core [`lanczos_shift_invert`].
@@ -282,6 +305,31 @@ fn csc_mul(a: &CscMatrix<f64>, x: &[f64], y: &mut [f64]) {
             acc += vals[idx] * x[rows[idx]];
         }
         *yc = acc;
+    }
+}
+
+/// `Y = A X` for a symmetric CSC matrix and `ncols` column-major vectors (one pass over `A`; columns
+/// processed in groups of up to 8 so each matrix entry is loaded once per group).
+fn csc_mul_columns(a: &CscMatrix<f64>, x: &[f64], y: &mut [f64], ncols: usize) {
+    const G: usize = 8;
+    let n = a.nrows();
+    let (offsets, rows, vals) = a.csc_data();
+    let mut c0 = 0;
+    while c0 < ncols {
+        let g = G.min(ncols - c0);
+        for c in 0..n {
+            let mut acc = [0.0f64; G];
+            for idx in offsets[c]..offsets[c + 1] {
+                let (val, r) = (vals[idx], rows[idx]);
+                for (q, a) in acc.iter_mut().enumerate().take(g) {
+                    *a += val * x[(c0 + q) * n + r];
+                }
+            }
+            for (q, a) in acc.iter().enumerate().take(g) {
+                y[(c0 + q) * n + c] = *a;
+            }
+        }
+        c0 += g;
     }
 }
 
@@ -544,6 +592,19 @@ pub fn lanczos_shift_invert<O: ShiftInvertOperator + ?Sized>(
     }
     let mut rng = SplitMix64(opts.seed);
     let mut stats = RunStats::default();
+    if let Some((mb, keep)) = block_layout(n, nev, m) {
+        let out = block_run(op, nev, mb, keep, opts, &mut rng, &mut stats, progress)?;
+        progress.report("eigensolver", 1.0)?;
+        return Ok(LanczosOutput {
+            theta: out.theta,
+            vectors: out.vectors,
+            residual_estimates: out.residual_estimates,
+            restarts: stats.restarts,
+            operator_applications: stats.applications,
+            krylov_dim: mb,
+            deflation_rounds: 0,
+        });
+    }
     let first = thick_restart_run(op, &[], 0, nev, m, opts, &mut rng, &mut stats, progress, (0.0, 0.9))?;
     let mut theta = first.theta;
     let mut vectors = first.vectors;
@@ -884,6 +945,368 @@ fn random_orthonormal<O: ShiftInvertOperator + ?Sized>(
 }
 
 // ---------------------------------------------------------------------------------------------------------
+// Block thick-restart Lanczos.
+
+/// Block size of the block Lanczos path: exact eigenvalue multiplicities up to this are found without a
+/// verification run (mesh symmetries give up to 5: the icosahedral group's largest irreducible
+/// representation).
+pub const LANCZOS_BLOCK: usize = 6;
+
+/// Block layout for a run with `nev` wanted and nominal Krylov size `m` on an `n`-dimensional space:
+/// `Some((m_b, keep))` with `m_b` (a multiple of [`LANCZOS_BLOCK`], at least `m`) and the number of Ritz
+/// vectors kept at restart (a multiple of the block, `nev <= keep <= m_b - block`), or `None` when the
+/// problem is too small for the block path (`m_b + block > n`).
+fn block_layout(n: usize, nev: usize, m: usize) -> Option<(usize, usize)> {
+    let b = LANCZOS_BLOCK;
+    let mb = m.div_ceil(b) * b;
+    if mb + b > n || mb < nev + b {
+        return None;
+    }
+    let mut keep = (nev + (mb - nev) / 2) / b * b;
+    if keep < nev {
+        keep = nev.div_ceil(b) * b;
+    }
+    if keep + b > mb {
+        return None;
+    }
+    Some((mb, keep))
+}
+
+/// `C = V^T X` for the first `cols` columns of the column-major basis `v` (`n` rows) and the block `x`
+/// (`n x LANCZOS_BLOCK`); `c` is column-major `cols x LANCZOS_BLOCK`. Each basis column is read once and
+/// dotted with all block columns (eight-lane accumulators the compiler vectorises); sequential and
+/// deterministic.
+#[inline(always)]
+fn block_tmul_generic(v: &[f64], n: usize, cols: usize, x: &[f64], c: &mut [f64]) {
+    const B: usize = LANCZOS_BLOCK;
+    const L: usize = 8;
+    let full = n / L * L;
+    for j in 0..cols {
+        let vj = &v[j * n..(j + 1) * n];
+        let mut acc = [[0.0f64; L]; B];
+        let mut r = 0;
+        while r < full {
+            let vv: &[f64; L] = vj[r..r + L].try_into().unwrap();
+            for (q, aq) in acc.iter_mut().enumerate() {
+                let xq: &[f64; L] = x[q * n + r..q * n + r + L].try_into().unwrap();
+                for l in 0..L {
+                    aq[l] += vv[l] * xq[l];
+                }
+            }
+            r += L;
+        }
+        for (q, aq) in acc.iter().enumerate() {
+            let mut t = ((aq[0] + aq[4]) + (aq[1] + aq[5])) + ((aq[2] + aq[6]) + (aq[3] + aq[7]));
+            for rr in full..n {
+                t += vj[rr] * x[q * n + rr];
+            }
+            c[q * cols + j] = t;
+        }
+    }
+}
+
+/// `X -= V C` for the first `cols` columns of `v` and `c` column-major `cols x LANCZOS_BLOCK`, in row
+/// panels so the block of `X` stays in L1 cache while the basis streams through once.
+#[inline(always)]
+fn block_sub_generic(v: &[f64], n: usize, cols: usize, c: &[f64], x: &mut [f64]) {
+    const B: usize = LANCZOS_BLOCK;
+    const P: usize = 256;
+    let mut r0 = 0;
+    while r0 < n {
+        let rows = P.min(n - r0);
+        let mut panel = [[0.0f64; P]; B];
+        for (q, pq) in panel.iter_mut().enumerate() {
+            pq[..rows].copy_from_slice(&x[q * n + r0..q * n + r0 + rows]);
+        }
+        for j in 0..cols {
+            let vj = &v[j * n + r0..j * n + r0 + rows];
+            for (q, pq) in panel.iter_mut().enumerate() {
+                let cq = c[q * cols + j];
+                for (p, vv) in pq[..rows].iter_mut().zip(vj) {
+                    *p -= cq * vv;
+                }
+            }
+        }
+        for (q, pq) in panel.iter().enumerate() {
+            x[q * n + r0..q * n + r0 + rows].copy_from_slice(&pq[..rows]);
+        }
+        r0 += rows;
+    }
+}
+
+/// Runtime dispatch of the block kernels to AVX-512 / AVX2 code on x86-64 (natively only). No fused
+/// multiply-add is introduced (Rust never contracts `a * b + c`), and every lane performs the same
+/// operations in the same order, so all paths give bitwise identical results.
+macro_rules! dispatch_kernel {
+    ($name:ident, $generic:ident, ($($arg:ident : $ty:ty),*)) => {
+        fn $name($($arg: $ty),*) {
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx512f")]
+                unsafe fn wide($($arg: $ty),*) { $generic($($arg),*) }
+                #[target_feature(enable = "avx2")]
+                unsafe fn narrow($($arg: $ty),*) { $generic($($arg),*) }
+                if std::is_x86_feature_detected!("avx512f") {
+                    // SAFETY: the CPU supports the enabled feature (checked at run time).
+                    return unsafe { wide($($arg),*) };
+                }
+                if std::is_x86_feature_detected!("avx2") {
+                    // SAFETY: as above.
+                    return unsafe { narrow($($arg),*) };
+                }
+            }
+            $generic($($arg),*)
+        }
+    };
+}
+
+dispatch_kernel!(block_tmul, block_tmul_generic, (v: &[f64], n: usize, cols: usize, x: &[f64], c: &mut [f64]));
+dispatch_kernel!(block_sub, block_sub_generic, (v: &[f64], n: usize, cols: usize, c: &[f64], x: &mut [f64]));
+
+/// `M`-orthonormalises the `b` columns of `w` (column-major `n x b`, already `M`-orthogonal to the first
+/// `cols` columns of `v`) into columns `cols..cols + b` of `v`; returns `B` (column-major `b x b`, upper
+/// triangular) with `W = Q B`. Columns that are (numerically) dependent get a zero diagonal in `B` and are
+/// replaced by random directions `M`-orthogonal to everything before them.
+#[allow(clippy::too_many_arguments)]
+fn orthonormalize_block<O: ShiftInvertOperator + ?Sized>(
+    op: &O,
+    v: &mut [f64],
+    n: usize,
+    cols: usize,
+    w: &mut [f64],
+    mw: &mut [f64],
+    coef: &mut [f64],
+    rng: &mut SplitMix64,
+    scale: f64,
+) -> Result<Vec<f64>> {
+    let b = LANCZOS_BLOCK;
+    let mut bm = vec![0.0; b * b];
+    let mut tmp = vec![0.0; n];
+    let mut tmp2 = vec![0.0; n];
+    for q in 0..b {
+        let x = &mut w[q * n..(q + 1) * n];
+        let mx = &mut mw[q * n..(q + 1) * n];
+        op.mass_mul(x, mx);
+        let mut nrm0 = dot(x, mx).max(0.0).sqrt();
+        let mut nrm = nrm0;
+        let mut orthogonal = false;
+        let (head, tail) = v.split_at_mut((cols + q) * n);
+        for pass in 0..3 {
+            if pass == 0 {
+                // Against the earlier columns of this block only (the rest of the basis is done).
+                for l in 0..q {
+                    let ql = &head[(cols + l) * n..(cols + l + 1) * n];
+                    let c = dot(ql, mx);
+                    bm[q * b + l] += c;
+                    axpy(-c, ql, x);
+                }
+            } else {
+                // Cancellation: against the whole basis so far.
+                let all = cols + q;
+                basis_tmul(head, n, all, mx, coef);
+                basis_sub(head, n, all, coef, x);
+                for l in 0..q {
+                    bm[q * b + l] += coef[cols + l];
+                }
+            }
+            op.mass_mul(x, mx);
+            nrm = dot(x, mx).max(0.0).sqrt();
+            if nrm > DGKS_ETA * nrm0 {
+                orthogonal = true;
+                break;
+            }
+            nrm0 = nrm;
+        }
+        let dst = &mut tail[..n];
+        if orthogonal && nrm > 100.0 * f64::EPSILON * scale {
+            bm[q * b + q] = nrm;
+            let inv = 1.0 / nrm;
+            for (d, t) in dst.iter_mut().zip(x.iter()) {
+                *d = t * inv;
+            }
+        } else {
+            // Breakdown in this column: continue with a random direction (coupling 0).
+            bm[q * b + q] = 0.0;
+            if !random_orthonormal(op, head, dst, n, rng, &mut tmp, &mut tmp2, coef) {
+                return Err(NumericalError::Diverged {
+                    stage: "eigensolver",
+                    message: "block Lanczos: no independent direction left".into(),
+                }
+                .into());
+            }
+        }
+    }
+    Ok(bm)
+}
+
+/// Thick-restart block Lanczos (block size [`LANCZOS_BLOCK`]) for the `nev` largest `theta` of `Op`, with
+/// Krylov size `m` and `keep` Ritz vectors kept at restart (from [`block_layout`]).
+///
+/// Each step applies `Op` to a block of `b` vectors (one multi-right-hand-side solve), orthogonalises the
+/// result against the whole basis by two passes of block classical Gram–Schmidt (matrix–matrix products:
+/// the basis is read twice per block instead of twice per vector), and `M`-orthonormalises it within the
+/// block. The projected matrix `H = V^T M Op V` is filled from the Gram–Schmidt coefficients, so after a
+/// restart its "arrow" structure needs no special case. With `Op V = V H + Q B E^T` (`Q` the next block),
+/// the Ritz pair `(theta, y)` has residual `||Op x - theta x||_M = ||B y_last||_2`.
+#[allow(clippy::too_many_arguments)]
+fn block_run<O: ShiftInvertOperator + ?Sized>(
+    op: &O,
+    nev: usize,
+    m: usize,
+    keep: usize,
+    opts: &LanczosOptions,
+    rng: &mut SplitMix64,
+    stats: &mut RunStats,
+    progress: &Progress,
+) -> Result<RunOutput> {
+    let n = op.dim();
+    let b = LANCZOS_BLOCK;
+    let diverged = |msg: &str| -> Error {
+        NumericalError::Diverged { stage: "eigensolver", message: msg.to_string() }.into()
+    };
+    let cap = m + b;
+    let mut v = vec![0.0; n * cap];
+    let mut h = vec![0.0; m * m];
+    let mut w = vec![0.0; n * b];
+    let mut mw = vec![0.0; n * b];
+    let mut coef = vec![0.0; cap * b];
+    let mut ctot = vec![0.0; cap * b];
+    let mut scale = 0.0f64;
+
+    // Start block: random, mapped once through Op, M-orthonormalised.
+    for x in w.iter_mut() {
+        *x = rng.next_signed();
+    }
+    op.mass_mul_columns(&w, &mut mw, b);
+    w.copy_from_slice(&mw);
+    op.shifted_solve_columns_in_place(&mut w, b)?;
+    stats.applications += b;
+    if w.iter().any(|x| !x.is_finite()) {
+        return Err(diverged("shifted solve produced non-finite values"));
+    }
+    let start_scale = {
+        op.mass_mul_columns(&w, &mut mw, b);
+        (0..b).map(|q| dot(&w[q * n..(q + 1) * n], &mw[q * n..(q + 1) * n])).fold(0.0, f64::max).sqrt()
+    };
+    if !(start_scale.is_finite() && start_scale > 0.0) {
+        return Err(diverged("start block has no positive M-norm (is S - sigma M positive definite?)"));
+    }
+    orthonormalize_block(op, &mut v, n, 0, &mut w, &mut mw, &mut coef, rng, start_scale)?;
+
+    let mut j0 = 0usize;
+    let mut restarts = 0usize;
+    let mut nconv_prev = 0usize;
+    loop {
+        let mut blast = vec![0.0; b * b];
+        let mut j = j0;
+        while j < m {
+            // W = Op V_j.
+            op.mass_mul_columns(&v[j * n..(j + b) * n], &mut mw, b);
+            w.copy_from_slice(&mw);
+            op.shifted_solve_columns_in_place(&mut w, b)?;
+            stats.applications += b;
+            if w.iter().any(|x| !x.is_finite()) {
+                return Err(diverged("shifted solve produced non-finite values"));
+            }
+            // Block classical Gram-Schmidt, twice, against columns 0..j+b.
+            let cols = j + b;
+            ctot[..cols * b].iter_mut().for_each(|x| *x = 0.0);
+            for _pass in 0..2 {
+                op.mass_mul_columns(&w, &mut mw, b);
+                block_tmul(&v, n, cols, &mw, &mut coef);
+                block_sub(&v, n, cols, &coef, &mut w);
+                for (t, c) in ctot[..cols * b].iter_mut().zip(&coef[..cols * b]) {
+                    *t += c;
+                }
+            }
+            for q in 0..b {
+                h[(j + q) * m..(j + q) * m + cols].copy_from_slice(&ctot[q * cols..(q + 1) * cols]);
+                scale = scale.max(ctot[q * cols + j + q].abs());
+            }
+            let bm = orthonormalize_block(op, &mut v, n, cols, &mut w, &mut mw, &mut coef, rng, scale)?;
+            if cols < m {
+                for q in 0..b {
+                    h[(j + q) * m + cols..(j + q) * m + cols + b].copy_from_slice(&bm[q * b..(q + 1) * b]);
+                }
+            } else {
+                blast = bm;
+            }
+            j += b;
+            let f = (nconv_prev as f64 + (nev - nconv_prev) as f64 * (j - j0) as f64 / (m - j0) as f64) / nev as f64;
+            progress.report("eigensolver", 0.99 * f)?;
+        }
+
+        // Ritz pairs of the symmetrised H, descending.
+        let mut hs = vec![0.0; m * m];
+        for c in 0..m {
+            for r in 0..m {
+                hs[c * m + r] = 0.5 * (h[c * m + r] + h[r * m + c]);
+            }
+        }
+        let (vals, vecs) = symmetric_eigen(&hs, m)?;
+        let order: Vec<usize> = (0..m).rev().collect();
+        // Residual coupling s_i = B y_i[m-b..m] (b entries per Ritz vector).
+        let coupling = |c: usize| -> Vec<f64> {
+            let yl = &vecs[c * m + m - b..(c + 1) * m];
+            (0..b).map(|r| (0..b).map(|q| blast[q * b + r] * yl[q]).sum::<f64>()).collect()
+        };
+        let theta: Vec<f64> = order.iter().map(|&c| vals[c]).collect();
+        let resid: Vec<f64> = order.iter().map(|&c| coupling(c).iter().map(|x| x * x).sum::<f64>().sqrt()).collect();
+        let rel = |i: usize| resid[i] / theta[i].abs().max(f64::MIN_POSITIVE);
+        let nconv = (0..nev).filter(|&i| rel(i) <= opts.tolerance).count();
+        let worst = (0..nev).map(rel).fold(0.0, f64::max);
+        nconv_prev = nconv;
+        progress.report("eigensolver", 0.99 * nconv as f64 / nev as f64)?;
+        if nconv == nev {
+            let mut y = vec![0.0; m * nev];
+            for (dst, &c) in order.iter().take(nev).enumerate() {
+                y[dst * m..(dst + 1) * m].copy_from_slice(&vecs[c * m..(c + 1) * m]);
+            }
+            let mut x = vec![0.0; n * nev];
+            matmul(
+                MatMut::from_column_major_slice_mut(&mut x, n, nev),
+                Accum::Replace,
+                MatRef::from_column_major_slice(&v[..m * n], n, m),
+                MatRef::from_column_major_slice(&y, m, nev),
+                1.0,
+                gemm_par(),
+            );
+            stats.restarts += restarts;
+            return Ok(RunOutput {
+                theta: theta[..nev].to_vec(),
+                vectors: x,
+                residual_estimates: (0..nev).map(rel).collect(),
+                basis: Vec::new(),
+            });
+        }
+        if restarts >= opts.max_restarts {
+            return Err(NumericalError::NotConverged { stage: "eigensolver", iterations: restarts, residual: worst }
+                .into());
+        }
+        restarts += 1;
+
+        // Thick restart: keep the best `keep` Ritz vectors, then the residual block Q.
+        let mut y = vec![0.0; m * keep];
+        for (dst, &c) in order.iter().take(keep).enumerate() {
+            y[dst * m..(dst + 1) * m].copy_from_slice(&vecs[c * m..(c + 1) * m]);
+        }
+        let couplings: Vec<Vec<f64>> = order.iter().take(keep).map(|&c| coupling(c)).collect();
+        restart_basis(&mut v, n, m, &y, keep);
+        let (head, tail) = v.split_at_mut(m * n);
+        head[keep * n..(keep + b) * n].copy_from_slice(&tail[..b * n]);
+        h.iter_mut().for_each(|x| *x = 0.0);
+        for (i, s) in couplings.iter().enumerate() {
+            h[i * m + i] = theta[i];
+            for (r, &sr) in s.iter().enumerate() {
+                h[i * m + keep + r] = sr;
+                h[(keep + r) * m + i] = sr;
+            }
+        }
+        j0 = keep;
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------------
 // Sparse driver.
 
 /// `S - sigma M` on the union of both patterns (full symmetric storage).
@@ -913,6 +1336,13 @@ impl ShiftInvertOperator for CholeskyOperator<'_> {
     }
     fn shifted_solve_in_place(&self, x: &mut [f64]) -> Result<()> {
         self.chol.solve_in_place(x);
+        Ok(())
+    }
+    fn mass_mul_columns(&self, x: &[f64], y: &mut [f64], ncols: usize) {
+        csc_mul_columns(self.mass, x, y, ncols);
+    }
+    fn shifted_solve_columns_in_place(&self, x: &mut [f64], ncols: usize) -> Result<()> {
+        self.chol.solve_columns_in_place(x, ncols);
         Ok(())
     }
 }
