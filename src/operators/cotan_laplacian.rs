@@ -121,7 +121,7 @@ impl FemPattern {
         &self.diagonal_slots
     }
 
-    /// Value slots of face `f`'s local 3x3 block, `[3 * a + b]` = entry (faces[f][a], faces[f][b]).
+    /// Value slots of face `f`'s local 3x3 block, `slots[3 * a + b]` = entry `(faces[f][a], faces[f][b])`.
     ///
     /// # Panics
     /// If `f` is out of range.

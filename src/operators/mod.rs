@@ -1,7 +1,7 @@
 //! Discrete differential operators on triangle meshes and the sparse linear algebra they need.
 //!
 //! - [`cotan_stiffness`]: textbook cotangent FEM stiffness `S` (PSD, `S 1 = 0`; the base method's is `4 S`);
-//! - [`mass_matrix`] / [`lumped_mass`]: consistent or lumped FEM mass `M`;
+//! - [`mass_matrix()`] / [`lumped_mass`]: consistent or lumped FEM mass `M`;
 //! - [`SparseCholesky`]: sparse `L L^T` with AMD ordering, symbolic once and numeric refactor;
 //! - [`FemPattern`]: the shared sparsity pattern, for re-assembly into a value array.
 //!
