@@ -25,7 +25,7 @@ use cubecorr::mesh::io::{read_mesh_file, ReadOptions};
 use cubecorr::nearest_point::{MeshLocator, SurfacePoint};
 use cubecorr::operators::eigen::EigenPairs;
 use cubecorr::optical_flow::Registrar;
-use cubecorr::pipeline::{hks_channels, match_prepared, prepare, run, MatchOptions, PreparedShape};
+use cubecorr::pipeline::{hks_channels_with, match_prepared, prepare, run, MatchOptions, PreparedShape};
 use cubecorr::{Progress, TriMesh};
 
 const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/sumner/");
@@ -109,7 +109,7 @@ fn prepared(key: &str, mesh: &TriMesh, options: &MatchOptions) -> PreparedShape 
         mesh: mesh.clone(),
         sphere,
         sphere_diagnostics: Default::default(),
-        channels: hks_channels(&hks, &options.hks_times),
+        channels: hks_channels_with(&hks, &options.hks_times, options.channels),
         seconds: (secs, 0.0),
     }
 }
@@ -152,6 +152,13 @@ impl Evaluator {
     fn nge(&self, src_pos: &[Vec3], tgt_pos: &[Vec3], border_from: &[Vec3]) -> Nge {
         let (fwd, fv) = self.forward(src_pos, tgt_pos);
         self.nge_of(&fwd, &fv, border_from)
+    }
+
+    fn nge_full(&self, src_pos: &[Vec3], tgt_pos: &[Vec3], border_from: &[Vec3]) -> Vec<f64> {
+        let (fwd, _) = self.forward(src_pos, tgt_pos);
+        let flags = vec![false; fwd.len()];
+        let _ = border_from;
+        evaluate_forward_with(&self.target, &self.geo, &fwd, &flags, &self.truth, &Progress::none()).expect("eval").per_vertex
     }
 
     fn nge_of(&self, fwd: &[SurfacePoint], fv: &[usize], border_from: &[Vec3]) -> Nge {
@@ -199,6 +206,24 @@ fn diag(pair: &str, options: &MatchOptions) {
     let ao = AlignOptions { bandwidth: options.bandwidth, max_candidates: options.max_candidates, ..AlignOptions::default() };
     let cands = align::rotation_candidates_multi(&src.sphere, &a.faces, &sa, &tgt.sphere, &b.faces, &ta, &ao, &Progress::none()).expect("align");
     println!("alignment {:.2} s, {} candidates", t.elapsed().as_secs_f64(), cands.len());
+    // residual at the ground truth: normalised channels compared vertex to vertex
+    let mut gt_res = Vec::new();
+    for (cs, ct) in src.channels.iter().zip(&tgt.channels) {
+        let all: Vec<f64> = cs.iter().chain(ct).copied().collect();
+        let m = all.iter().sum::<f64>() / all.len() as f64;
+        let sd = (all.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / all.len() as f64).sqrt();
+        gt_res.push(cs.iter().zip(ct).map(|(a, b)| ((a - b) / sd).powi(2)).sum::<f64>() / cs.len() as f64);
+    }
+    println!("ground-truth residual per channel {:.4?} mean {:.4}", gt_res, gt_res.iter().sum::<f64>() / gt_res.len() as f64);
+    if std::env::var("TRUTH").is_ok() && a.vertex_count() == b.vertex_count() {
+        let mut rg = Registrar::new(&tgt.sphere, &a.faces, &src.channels, &tgt.sphere, &b.faces, &tgt.channels, &options.registration_options()).expect("registrar");
+        println!("   truth start: residual {:.4} sym {:.4}", rg.residual(), rg.symmetric_residual());
+        for li in 0..rg.level_count() {
+            let res = rg.run_level(&Progress::none()).expect("level");
+            let n = ev.nge(rg.src_positions(), rg.tgt_positions(), &tgt.sphere);
+            println!("{}  res {:.4}", line(&format!("   truth after level {li}"), &n), res);
+        }
+    }
     let mut starts: Vec<(String, Mat3)> = vec![("ideal".into(), ideal)];
     for (i, c) in cands.iter().enumerate() {
         let off = align::rotation_angle_between(c.rotation, ideal).to_degrees();
@@ -212,7 +237,8 @@ fn diag(pair: &str, options: &MatchOptions) {
             continue;
         }
         let rotated = rotate(&src.sphere, *r);
-        println!("{}", line(&format!("{name} rotation only"), &ev.nge(&rotated, &tgt.sphere, &rotated)));
+        let n0 = ev.nge(&rotated, &tgt.sphere, &rotated);
+        println!("{}", line(&format!("{name} rotation only"), &n0));
         let mut rg = Registrar::new(&rotated, &a.faces, &src.channels, &tgt.sphere, &b.faces, &tgt.channels, &reg).expect("registrar");
         println!("   initial residual {:.4} sym {:.4}", rg.residual(), rg.symmetric_residual());
         for li in 0..rg.level_count() {
@@ -233,6 +259,21 @@ fn diag(pair: &str, options: &MatchOptions) {
                 secs
             );
         }
+        if a.vertex_count() == b.vertex_count() {
+            // error against the displacement the flow had to find (angle between rotated source vertex and
+            // its true target vertex)
+            let n1 = ev.nge_full(rg.src_positions(), rg.tgt_positions(), &rotated);
+            let need: Vec<f64> = rotated.iter().zip(&tgt.sphere).map(|(p, q)| p.angle_between(*q).to_degrees()).collect();
+            let edges = [0.0, 5.0, 10.0, 20.0, 30.0, 45.0, 180.0];
+            for w in edges.windows(2) {
+                let idx: Vec<usize> = (0..need.len()).filter(|&i| need[i] >= w[0] && need[i] < w[1]).collect();
+                let m = |e: &[f64]| idx.iter().map(|&i| e[i]).sum::<f64>() / idx.len().max(1) as f64;
+                println!("     needed {:>3}-{:<3} deg: {:>5} vertices, NGE after: mean {:.4}", w[0], w[1], idx.len(), m(&n1));
+            }
+            let hist = [0.0, 0.025, 0.05, 0.1, 0.15, 0.2, 0.3, 10.0];
+            let h: Vec<usize> = hist.windows(2).map(|w| n1.iter().filter(|&&e| e >= w[0] && e < w[1]).count()).collect();
+            println!("     NGE histogram {:?} over bins {:?}", h, hist);
+        }
     }
 }
 
@@ -252,7 +293,7 @@ fn sweep(jsons: &[String]) {
                     continue;
                 }
             };
-            let (src, tgt) = if o.hks_times != base.hks_times || o.hks_eigenpairs != base.hks_eigenpairs {
+            let (src, tgt) = if o.hks_times != base.hks_times || o.hks_eigenpairs != base.hks_eigenpairs || o.channels != base.channels {
                 (prepared(&format!("{pair}-a"), &a, &o), prepared(&format!("{pair}-b"), &b, &o))
             } else {
                 (src.clone(), tgt.clone())

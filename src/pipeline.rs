@@ -58,9 +58,13 @@ pub struct MatchOptions {
     pub alpha: f32,
     /// Flow solves per level (each followed by advection and re-sampling). Default 6.
     pub solves_per_level: usize,
-    /// Eigenpairs for the heat kernel signature. Default 200.
+    /// Eigenpairs for the heat kernel signature. Default 100 (METHOD.md's 200 change nothing at the default
+    /// times: `exp(-lambda_100 t)` is below 1e-4 at t = 0.0075 on unit-area shapes, and the eigensolve takes
+    /// about half as long).
     pub hks_eigenpairs: usize,
-    /// HKS times on the unit-area shape (dimensionless). Default `[1, 0.5, 0.25, 0.125, 0.0625, 0.01]`.
+    /// HKS times on the unit-area shape (dimensionless). Default `[0.0625, 0.03, 0.015, 0.0075]`: measured
+    /// stable between poses (docs/registration.md); METHOD.md's coarse times 1 and 0.5 are dominated by
+    /// `phi_1^2` and differ between Sumner cat poses by more than their variance.
     pub hks_times: Vec<f64>,
     /// Number of the coarsest HKS times used for the rotational alignment. Default 3.
     pub align_channels: usize,
@@ -71,7 +75,8 @@ pub struct MatchOptions {
     /// Horn-Schunck alpha per level, coarse to fine (the last value repeats); empty = `alpha` at every
     /// level. Default empty.
     pub alpha_per_level: Vec<f32>,
-    /// Largest vertex step per solve, in mean incident edge lengths on the sphere. Default 1.
+    /// Largest vertex step per solve, in mean incident edge lengths on the sphere. Default 3 (measured
+    /// better than 1 on Sumner cat and the sample pair; docs/registration.md).
     pub max_step: f64,
     /// Symmetric advection (source +V/2, target -V/2) instead of moving the source alone. Default true.
     pub symmetric: bool,
@@ -84,12 +89,13 @@ pub struct MatchOptions {
     /// smallest symmetric residual is kept and finished alone (0 or >= the number of levels = register every
     /// candidate at every level). Default 2.
     pub selection_levels: usize,
+    /// How registration and alignment channels are made from the HKS. Default `log_hks`.
+    pub channels: ChannelKind,
 }
 
 impl Default for MatchOptions {
     fn default() -> Self {
         let reg = RegistrationOptions::default();
-        let hks = HksOptions::default();
         let al = AlignOptions::default();
         Self {
             grid: Grid::Cube,
@@ -97,17 +103,18 @@ impl Default for MatchOptions {
             levels: reg.levels,
             alpha: reg.alpha[0],
             solves_per_level: reg.solves_per_level,
-            hks_eigenpairs: hks.k,
-            hks_times: hks.times,
+            hks_eigenpairs: 100,
+            hks_times: vec![0.0625, 0.03, 0.015, 0.0075],
             align_channels: 3,
             bandwidth: al.bandwidth,
             max_candidates: al.max_candidates,
             alpha_per_level: Vec::new(),
-            max_step: reg.max_step,
+            max_step: 3.0,
             symmetric: reg.symmetric,
             iterations: reg.iterations,
             channel_weights: Vec::new(),
             selection_levels: 2,
+            channels: ChannelKind::default(),
         }
     }
 }
@@ -269,18 +276,45 @@ pub struct MatchResult {
     pub report: MatchReport,
 }
 
-/// Prepares per-vertex registration channels from HKS eigenpairs: for each time `t`,
-/// `log(sum_{i>=1} exp(-lambda_i t) phi_i(x)^2)` (the constant `lambda_0` term, which dominates at coarse
-/// times on a unit-area shape, is left out so that the channel keeps its shape information).
+/// How the per-vertex registration channels are made from the heat kernel signature
+/// `h(x, t) = sum_i exp(-lambda_i t) phi_i(x)^2` (unit-area shape, `lambda_0 = 0`, `phi_0 = 1`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ChannelKind {
+    /// `log h(x, t)` with every term, `lambda_0` included (default). At coarse times this is
+    /// `log(1 + e(x))` with `e` small, i.e. nearly the linear HKS; at fine times the log evens out the
+    /// curvature peaks.
+    #[default]
+    LogHks,
+    /// `h(x, t)` itself (the constant `lambda_0` term only shifts it; channels are normalised downstream).
+    Hks,
+    /// `log(sum_{i>=1} exp(-lambda_i t) phi_i(x)^2)`: the constant term left out before the log (the first
+    /// version). Measured unstable between poses at coarse times, where it is `log phi_1(x)^2` and blows up
+    /// near the nodal set of `phi_1`.
+    LogNoConstant,
+}
+
+/// [`hks_channels_with`] with the default [`ChannelKind::LogHks`].
 pub fn hks_channels(solver: &HksSolver, times: &[f64]) -> Vec<Vec<f64>> {
+    hks_channels_with(solver, times, ChannelKind::default())
+}
+
+/// Per-vertex registration channels from HKS eigenpairs, one per time in `times` (each #V values), made
+/// as `kind` says. The eigenpairs must be those of the unit-area shape (as [`HksSolver::new`] computes
+/// them), `phi_i` M-orthonormal.
+pub fn hks_channels_with(solver: &HksSolver, times: &[f64], kind: ChannelKind) -> Vec<Vec<f64>> {
     let pairs = solver.eigenpairs();
     let n = solver.vertex_count();
+    let first = if kind == ChannelKind::LogNoConstant { 1 } else { 0 };
     times
         .iter()
         .map(|&t| {
             let mut h = vec![0.0; n];
-            for i in 1..pairs.len() {
-                let w = (-(pairs.values[i] - pairs.values[1]) * t).exp();
+            // exp(-(lambda_i - lambda_first) t): the common factor exp(-lambda_first t) only shifts the log
+            // (or scales the linear HKS of both shapes alike up to their spectra) and would underflow.
+            let l0 = if first < pairs.len() { pairs.values[first].max(0.0) } else { 0.0 };
+            for i in first..pairs.len() {
+                let w = (-(pairs.values[i].max(0.0) - l0) * t).exp();
                 if w < 1e-30 {
                     break;
                 }
@@ -288,8 +322,13 @@ pub fn hks_channels(solver: &HksSolver, times: &[f64]) -> Vec<Vec<f64>> {
                     *hv += w * p * p;
                 }
             }
-            // log of a positive sum; the common factor exp(-lambda_1 t) only shifts it (channels are
-            // normalised downstream).
+            if kind == ChannelKind::Hks {
+                if l0 > 0.0 {
+                    let s = (-l0 * t).exp();
+                    h.iter_mut().for_each(|v| *v *= s);
+                }
+                return h;
+            }
             let floor = h.iter().cloned().fold(0.0, Real::max) * 1e-12 + 1e-300;
             h.iter().map(|v| (v + floor).ln()).collect()
         })
@@ -371,7 +410,7 @@ pub fn prepare(mesh: &TriMesh, options: &MatchOptions, progress: &Progress) -> R
     timer.mark("sphere");
     let hks_opts = HksOptions { k: options.hks_eigenpairs, times: options.hks_times.clone(), ..HksOptions::default() };
     let solver = HksSolver::new(mesh, &hks_opts, progress)?;
-    let channels = hks_channels(&solver, &options.hks_times);
+    let channels = hks_channels_with(&solver, &options.hks_times, options.channels);
     timer.mark("hks");
     Ok(PreparedShape {
         mesh: mesh.clone(),

@@ -1,0 +1,124 @@
+//! End-to-end tests of `pipeline::run` on generated shapes (no external data): a known pose deformation is
+//! recovered, identical inputs give the identity, rigid motions and scaling do not matter, runs are
+//! deterministic, cancellation works. Small options (levels 16/32/64, 60 eigenpairs) keep the run time
+//! modest. Run: `cargo test --test pipeline -- --nocapture` (prints the measured figures).
+
+use cubecorr::eval::GroundTruth;
+use cubecorr::evaluate::evaluate_forward;
+use cubecorr::math::{Mat3, Vec3};
+use cubecorr::mesh::generate::{creature, ground_truth_by_rest_position, pose, remeshed, sample, CreatureParams, Pose};
+use cubecorr::pipeline::{run, MatchOptions, MatchResult};
+use cubecorr::{Error, Progress, TriMesh};
+
+/// Creature resolution of the small tests (about 1 250 vertices).
+const RES: usize = 40;
+
+fn small_options() -> MatchOptions {
+    MatchOptions { levels: vec![16, 32, 64], hks_eigenpairs: 60, bandwidth: 32, ..MatchOptions::default() }
+}
+
+fn mean_nge(target: &TriMesh, r: &MatchResult, truth: &GroundTruth) -> (f64, f64) {
+    let border = vec![false; r.forward.len()];
+    let e = evaluate_forward(target, &r.forward, &border, truth, &Progress::none()).expect("evaluate");
+    (e.all.mean, e.all.p95)
+}
+
+fn transformed(m: &TriMesh, rot: Mat3, scale: f64, shift: Vec3) -> TriMesh {
+    TriMesh { positions: m.positions.iter().map(|p| rot * *p * scale + shift).collect(), faces: m.faces.clone() }
+}
+
+#[test]
+fn recovers_a_known_pose_deformation() {
+    // the built-in sample pair: walk -> sit, same connectivity (identity ground truth); skinning with
+    // bending joints is a non-isometric deformation
+    let (a, b) = (sample("creature-walk").expect("sample"), sample("creature-sit").expect("sample"));
+    let o = MatchOptions { levels: vec![16, 32, 64], ..MatchOptions::default() };
+    let r = run(&a, &b, &o, &Progress::none()).expect("run");
+    let (mean, p95) = mean_nge(&b, &r, &GroundTruth::Identity);
+    println!("creature walk -> sit ({} vertices): mean NGE {mean:.4}, p95 {p95:.4}", a.vertex_count());
+    // measured 0.0138 (mean) / 0.034 (p95) with these options; the bound leaves room for numerical drift
+    assert!(mean < 0.03, "mean NGE {mean}");
+    assert!(p95 < 0.08, "p95 NGE {p95}");
+}
+
+#[test]
+fn recovers_a_pose_deformation_across_remeshing() {
+    // different connectivity: ground truth by nearest rest position
+    let params = CreatureParams::default();
+    let rest_a = creature(&params, RES);
+    let rest_b = remeshed(&params, RES + 4, 3);
+    let a = pose(&rest_a, &params, &Pose::walk());
+    let b = pose(&rest_b, &params, &Pose::sit());
+    let gt = ground_truth_by_rest_position(&rest_b, &rest_a); // for each vertex of a, a vertex of b
+    let truth = GroundTruth::Pairs { src: (0..a.vertex_count()).collect(), tgt: gt };
+    let r = run(&a, &b, &small_options(), &Progress::none()).expect("run");
+    let (mean, p95) = mean_nge(&b, &r, &truth);
+    println!("remeshed walk -> sit ({} -> {} vertices): mean NGE {mean:.4}, p95 {p95:.4}", a.vertex_count(), b.vertex_count());
+    assert!(mean < 0.05, "mean NGE {mean}");
+}
+
+#[test]
+fn identical_inputs_give_the_identity() {
+    let params = CreatureParams::default();
+    let a = pose(&creature(&params, RES), &params, &Pose::walk());
+    let r = run(&a, &a, &small_options(), &Progress::none()).expect("run");
+    let same = r.forward_vertices.iter().enumerate().filter(|(i, v)| *i == **v).count() as f64 / a.vertex_count() as f64;
+    println!("identity: {:.2}% of vertices map to themselves", 100.0 * same);
+    assert!(same >= 0.99, "only {:.2}% of vertices map to themselves", 100.0 * same);
+}
+
+#[test]
+fn rigid_motion_and_scaling_do_not_change_the_result() {
+    let params = CreatureParams::default();
+    let rest = creature(&params, RES);
+    let a = pose(&rest, &params, &Pose::walk());
+    let b = pose(&rest, &params, &Pose::sit());
+    let o = small_options();
+    let base = run(&a, &b, &o, &Progress::none()).expect("run");
+    let (m0, _) = mean_nge(&b, &base, &GroundTruth::Identity);
+    let rot = Mat3::from_axis_angle(Vec3::new(0.3, -0.8, 0.5).normalize(), 1.1);
+    let moved = transformed(&a, rot, 1.0, Vec3::new(3.0, -2.0, 0.5));
+    let scaled = transformed(&a, Mat3::IDENTITY, 7.5, Vec3::ZERO);
+    for (name, src) in [("rigid motion", &moved), ("uniform scaling x7.5", &scaled)] {
+        let r = run(src, &b, &o, &Progress::none()).expect("run");
+        let (m, _) = mean_nge(&b, &r, &GroundTruth::Identity);
+        println!("{name}: mean NGE {m:.5} vs {m0:.5}");
+        assert!((m - m0).abs() < 1e-3, "{name} changed the mean NGE from {m0} to {m}");
+    }
+}
+
+#[test]
+fn runs_are_deterministic() {
+    let params = CreatureParams::default();
+    let rest = creature(&params, RES);
+    let a = pose(&rest, &params, &Pose::walk());
+    let b = pose(&rest, &params, &Pose::sit());
+    let o = small_options();
+    let r1 = run(&a, &b, &o, &Progress::none()).expect("run");
+    let r2 = run(&a, &b, &o, &Progress::none()).expect("run");
+    assert_eq!(r1.forward_vertices, r2.forward_vertices);
+    assert_eq!(r1.backward_vertices, r2.backward_vertices);
+    assert_eq!(r1.forward, r2.forward);
+    assert_eq!(r1.report.chosen, r2.report.chosen);
+}
+
+#[test]
+fn cancellation_returns_cancelled() {
+    let params = CreatureParams::default();
+    let a = creature(&params, RES);
+    // cancel as soon as the optical flow starts (after sphere maps, HKS and alignment ran)
+    let cancel = |stage: &str, _: f64| stage != "optical_flow";
+    let r = run(&a, &a, &small_options(), &Progress::new(&cancel));
+    assert!(matches!(r, Err(Error::Cancelled)), "expected Cancelled, got {:?}", r.err());
+    let never = |_: &str, _: f64| false;
+    assert!(matches!(run(&a, &a, &small_options(), &Progress::new(&never)), Err(Error::Cancelled)));
+}
+
+#[test]
+fn bad_options_are_errors() {
+    assert!(MatchOptions::from_json(r#"{"alpha_per_level":[0.5,-1]}"#).is_err());
+    assert!(MatchOptions::from_json(r#"{"max_step":0}"#).is_err());
+    assert!(MatchOptions::from_json(r#"{"channel_weights":[[1,1]]}"#).is_err());
+    assert!(MatchOptions::from_json(r#"{"channels":"nope"}"#).is_err());
+    assert!(MatchOptions::from_json(r#"{"channels":"hks","selection_levels":1}"#).is_ok());
+}
