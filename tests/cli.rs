@@ -180,8 +180,6 @@ fn sphere_and_match_refuse_every_invalid_corpus_mesh_with_one_line() {
 }
 
 #[test]
-#[ignore = "the CLI's match does not yet say which mesh is bad: load/validation errors need the role \
-            (source/target) or the path in the message (src/bin/cubecorr/cli/match_cmd.rs)"]
 fn match_names_which_mesh_is_invalid() {
     let dir = temp_dir("match-names");
     let good = dir.join("good.off");

@@ -3,6 +3,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use cubecorr::mesh::validate;
 use cubecorr::nearest_point::SurfacePoint;
 use cubecorr::pipeline::{run as run_pipeline, Grid, MatchOptions, MatchResult};
 use cubecorr::{Error, Progress, Result};
@@ -99,8 +100,19 @@ pub fn write_result(dir: &Path, result: &MatchResult, extra: serde_json::Value) 
 pub fn run(args: Args) -> Result<i32> {
     let mut clock = Stopwatch::start();
     let opts = options(args.options.as_deref(), args.grid)?;
-    let src = load(&args.source)?.mesh;
-    let tgt = load(&args.target)?.mesh;
+    // Read and validate both inputs first, so that an error names the mesh it is about.
+    let mut meshes = Vec::with_capacity(2);
+    for (role, path) in [("source", &args.source), ("target", &args.target)] {
+        match load(path).and_then(|l| validate(&l.mesh).map(|_| l.mesh)) {
+            Ok(m) => meshes.push(m),
+            Err(e) => {
+                eprintln!("error: {role} mesh {}: {e}", path.display());
+                return Ok(1);
+            }
+        }
+    }
+    let tgt = meshes.pop().expect("two meshes");
+    let src = meshes.pop().expect("two meshes");
     let read_s = clock.lap();
     let bar = ProgressBar::new(args.quiet || args.json);
     let cb = |stage: &str, f: f64| bar.update(stage, f);
