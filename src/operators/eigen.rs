@@ -34,6 +34,17 @@
 //!   are deterministic for a given seed, and identical natively and on wasm (everything runs sequentially;
 //!   no threads are needed).
 //!
+//! * **Block path** (used whenever `m + LANCZOS_BLOCK <= n`, i.e. all realistic meshes): thick-restart
+//!   *block* Lanczos with block size [`LANCZOS_BLOCK`] = 6 ([`block_run`](self) internally). Per step: one
+//!   multi-right-hand-side solve, one fused block `M` product, a local Gram–Schmidt pass against the
+//!   previous two blocks, then full block classical Gram–Schmidt passes (DGKS repeat) with vectorised
+//!   kernels (runtime AVX-512/AVX2 dispatch; no FMA contraction, so all paths give bitwise identical
+//!   results) that stream the basis once per *block* instead of once per vector. A block Krylov space
+//!   holds up to 6 directions of an exactly degenerate eigenspace, so multiplicities up to 6 (icosahedral
+//!   symmetry gives at most 5) are found without the verification run below (`deflation_rounds = 0`).
+//!   The block kernels are sequential; only the one-off restart products use faer's matmul (rayon
+//!   natively, fixed partition), so results are identical run to run.
+//!   The single-vector path and its verification runs below serve small problems.
 //! * **Multiple eigenvalues.** A Krylov space grown from one vector holds only one direction of an exactly
 //!   degenerate eigenspace (mesh symmetries give multiplicities up to 5: an icosphere's cotan spectrum has
 //!   exact 3-, 4- and 5-fold clusters), so the first run can miss copies. After it converges, deflated
@@ -1211,12 +1222,28 @@ fn block_run<O: ShiftInvertOperator + ?Sized>(
             // Block classical Gram-Schmidt, twice, against columns 0..j+b.
             let cols = j + b;
             ctot[..cols * b].iter_mut().for_each(|x| *x = 0.0);
-            for _pass in 0..2 {
+            // Pass 0 is local (the block recurrence couples V_j only to V_{j-1}, V_j), or full right after a
+            // restart (the arrow couples to all kept vectors); then full passes until no column lost more
+            // than 1 - 1/sqrt 2 of its M-norm (DGKS), at most three.
+            let lo0 = if j == j0 { 0 } else { j - b };
+            op.mass_mul_columns(&w, &mut mw, b);
+            let mut norms: Vec<f64> = (0..b).map(|q| dot(&w[q * n..(q + 1) * n], &mw[q * n..(q + 1) * n])).collect();
+            for pass in 0..4 {
+                let lo = if pass == 0 { lo0 } else { 0 };
+                let width = cols - lo;
+                block_tmul(&v[lo * n..], n, width, &mw, &mut coef);
+                block_sub(&v[lo * n..], n, width, &coef, &mut w);
+                for q in 0..b {
+                    for r in 0..width {
+                        ctot[q * cols + lo + r] += coef[q * width + r];
+                    }
+                }
                 op.mass_mul_columns(&w, &mut mw, b);
-                block_tmul(&v, n, cols, &mw, &mut coef);
-                block_sub(&v, n, cols, &coef, &mut w);
-                for (t, c) in ctot[..cols * b].iter_mut().zip(&coef[..cols * b]) {
-                    *t += c;
+                let new: Vec<f64> = (0..b).map(|q| dot(&w[q * n..(q + 1) * n], &mw[q * n..(q + 1) * n])).collect();
+                let kept = new.iter().zip(&norms).all(|(a, b0)| *a > DGKS_ETA * DGKS_ETA * *b0);
+                norms = new;
+                if pass >= 1 && kept {
+                    break;
                 }
             }
             for q in 0..b {
