@@ -100,7 +100,7 @@ fn main() {
     for p in &files {
         let Some(m) = read(p) else { continue };
         let name = p.file_name().unwrap().to_str().unwrap().to_string();
-        if let Some((ic, inv, dc, df, s)) = run(&name, &m, &opts, false) {
+        if let Some((ic, inv, dc, df, s)) = run(&name, &m, &opts, std::env::var("SPHERE_BENCH_VERBOSE").is_ok()) {
             println!("{name:<22} {ic:>8} {inv:>8} {dc:>9.3} {df:>9.3} {s:>7.3}");
             worst_inv = worst_inv.max(inv);
             worst_dist = worst_dist.max(df);

@@ -144,12 +144,37 @@ fn real_data_beats_reference() {
     }
 }
 
-/// Every closed mesh of ../shared/data: 0 inverted triangles after the authalic stage. Slow in the test
-/// profile and, at present, FAILING on part of TOSCA (see the bench): run with `--ignored`.
+/// The hardest meshes found in the sweep (see docs/sphere_map.md): lion-08 (flow distortion 43), lion-07
+/// (untangling once produced faces below the precision limit), victoria0 and centaur1 (1400-2100 inverted
+/// after the flow), dog7 / michael17 / cat-03 (clusters that needed reflex-driven patch growth), horse10.
+/// Each: 0 inverted, distortion below 0.39, no worse than after the flow.
 #[test]
-#[ignore]
+fn real_data_hardest_meshes() {
+    for rel in [
+        "sumner/lion-08.obj",
+        "sumner/lion-07.obj",
+        "sumner/cat-03.obj",
+        "tosca5k/victoria0.off",
+        "tosca5k/centaur1.off",
+        "tosca5k/dog7.off",
+        "tosca5k/michael17.off",
+        "tosca5k/horse10.off",
+    ] {
+        let p = data(rel);
+        match read(&p) {
+            Some(m) => check(rel, &m, 0.39),
+            None => println!("skipping: {} absent", p.display()),
+        }
+    }
+}
+
+/// Every closed mesh of ../shared/data (95; victoria10 has holes): 0 inverted triangles after the
+/// authalic stage and distortion below 0.39. About 60 s in the test profile on the shared 2-core machine
+/// (the bench runs the same sweep in release, with timings).
+#[test]
 fn real_data_full_sweep() {
     let mut failures = Vec::new();
+    let mut count = 0;
     for dir in ["sumner", "tosca5k"] {
         let Ok(rd) = std::fs::read_dir(data(dir)) else {
             println!("skipping: {dir} absent");
@@ -159,18 +184,44 @@ fn real_data_full_sweep() {
         files.sort();
         for p in files {
             let stem = p.file_stem().and_then(|s| s.to_str()).unwrap_or("").to_string();
-            if stem == "victoria10" {
+            let ext = p.extension().and_then(|s| s.to_str()).unwrap_or("");
+            if stem == "victoria10" || !(ext == "obj" || ext == "off") {
                 continue;
             }
             let Some(m) = read(&p) else { continue };
-            if m.faces.is_empty() {
-                continue;
-            }
-            let r = sphere_map(&m, &SphereMapOptions::default(), &Progress::none()).unwrap();
-            if r.diagnostics.inverted_final > 0 {
-                failures.push((stem, r.diagnostics.inverted_final));
+            count += 1;
+            match sphere_map(&m, &SphereMapOptions::default(), &Progress::none()) {
+                Ok(r) => {
+                    let inv = count_inverted(&r.positions, &m.faces);
+                    let dist = area_distortion(&m, &r.positions);
+                    println!("{stem}: inverted {inv}, distortion {dist:.3}");
+                    if inv > 0 || !(dist < 0.39) {
+                        failures.push(format!("{stem}: {inv} inverted, distortion {dist:.3}"));
+                    }
+                }
+                Err(e) => failures.push(format!("{stem}: {e}")),
             }
         }
     }
-    assert!(failures.is_empty(), "inverted triangles left: {failures:?}");
+    println!("{count} meshes");
+    assert!(failures.is_empty(), "failures: {failures:?}");
+}
+
+/// The untangler on a synthetic fold: on an icosphere, a few vertices are pushed across their
+/// neighbours (inverting their faces); `untangle` must leave 0 inverted faces and keep unit vectors.
+#[test]
+fn untangle_repairs_synthetic_folds() {
+    let m = icosphere(3);
+    let mut x = m.positions.clone();
+    for (v, w) in [(10usize, 200usize), (300, 301), (500, 480)] {
+        // Move v just past its neighbour w (along the great circle), folding the faces around v.
+        let d = x[w] - x[v];
+        x[v] = (x[v] + 1.5 * d).normalize();
+    }
+    let before = count_inverted(&x, &m.faces);
+    assert!(before > 0, "the folds must invert something");
+    let rep = cubecorr::sphere::untangle(&mut x, &m.faces, &m.positions, 40).expect("untangled");
+    assert_eq!(rep.inverted_initial, before);
+    assert_eq!(count_inverted(&x, &m.faces), 0);
+    assert!(x.iter().all(|p| (p.length() - 1.0).abs() < 1e-12));
 }

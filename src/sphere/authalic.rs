@@ -30,7 +30,8 @@ use crate::progress::Progress;
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]
 pub struct AuthalicOptions {
-    /// Maximum number of iterations (L-BFGS steps). Default 300.
+    /// Maximum number of iterations (descent steps). Default 800: most meshes stop at `distortion_target`
+    /// in 100-300; TOSCA victoria24 needs 534 (at 300 it stopped at distortion 0.595).
     pub max_iterations: usize,
     /// Stop when the relative energy decrease over the last 10 iterations is below this
     /// (dimensionless). Default 1e-3.
@@ -38,13 +39,19 @@ pub struct AuthalicOptions {
     /// Also stop once the energy (area-weighted mean of `ln(r)^2`) is below this (dimensionless).
     /// Default 1e-3 (an area-weighted RMS log ratio of 0.03).
     pub energy_target: Real,
+    /// Also stop once the area distortion (unweighted standard deviation over faces of `ln r_T`, the figure
+    /// [`super::area_distortion`] reports) is below this (dimensionless). Default 0.2: half the reference
+    /// implementation's 0.39 on Sumner cat-01, reached in well under the iteration budget on all the test
+    /// data; 0 disables.
+    pub distortion_target: Real,
     /// Weight faces by original area (`true`, default) or uniformly (`false`). Measured on Sumner cat-01:
     /// area-weighted reaches the lower (unweighted) distortion; uniform over-weights the many tiny
     /// compressed faces.
     pub area_weighted: bool,
     /// `eps` of the H^1 preconditioner `S + eps M` on the unit sphere (1 / steradian). Default 1.0.
     pub preconditioner_eps: Real,
-    /// Refactor the preconditioner every this many iterations (>= 1). Default 4.
+    /// Refactor the preconditioner every this many iterations (>= 1). Default 8 (same distortion as 4 on
+    /// the test data, fewer factorisations).
     pub preconditioner_refresh: usize,
     /// Number of (s, y) pairs of the L-BFGS memory; 0 gives preconditioned gradient descent. Default 0
     /// (measured: L-BFGS with this preconditioner reached a 10-20x higher distortion than plain
@@ -60,12 +67,13 @@ pub struct AuthalicOptions {
 impl Default for AuthalicOptions {
     fn default() -> Self {
         Self {
-            max_iterations: 300,
+            max_iterations: 800,
             tolerance: 1e-3,
             energy_target: 1e-3,
+            distortion_target: 0.2,
             area_weighted: true,
             preconditioner_eps: 1.0,
-            preconditioner_refresh: 4,
+            preconditioner_refresh: 8,
             memory: 0,
             max_step: 0.3,
             untangle_rings: 40,
@@ -113,18 +121,28 @@ struct Problem<'a> {
 impl Problem<'_> {
     /// Energy `sum alpha_T ln(r_T)^2`, infinite when a face is inverted or degenerate.
     fn energy(&self, x: &[Vec3]) -> Real {
+        self.energy_and_spread(x).0
+    }
+
+    /// (energy, unweighted standard deviation of `ln r_T` over faces = the reported area distortion).
+    fn energy_and_spread(&self, x: &[Vec3]) -> (Real, Real) {
         let mut e = 0.0;
+        let (mut s1, mut s2) = (0.0, 0.0);
         for (t, f) in self.faces.iter().enumerate() {
             let (a, b, c) = (x[f[0]], x[f[1]], x[f[2]]);
             let num = orient(a, b, c);
             if !(num > 0.0) {
-                return Real::INFINITY;
+                return (Real::INFINITY, Real::INFINITY);
             }
             let omega = 2.0 * num.atan2(1.0 + a.dot(b) + b.dot(c) + c.dot(a));
             let l = (omega / self.target[t]).ln();
             e += self.alpha[t] * l * l;
+            s1 += l;
+            s2 += l * l;
         }
-        e
+        let nf = self.faces.len().max(1) as Real;
+        let mean = s1 / nf;
+        (e, (s2 / nf - mean * mean).max(0.0).sqrt())
     }
 
     /// Tangential Euclidean gradient, #V (written into `g`). Positions must be inversion-free.
@@ -242,8 +260,9 @@ pub fn authalic_evolution(
     let mean_m = four_pi / n.max(1) as Real;
     problem.gradient(positions, &mut g);
     let mut t_prev = Real::INFINITY;
+    let mut spread = problem.energy_and_spread(positions).1;
     for it in 0..opts.max_iterations {
-        if energy < opts.energy_target {
+        if energy < opts.energy_target || spread < opts.distortion_target {
             break;
         }
         if it % refresh == 0 || chol.is_none() {
@@ -336,8 +355,9 @@ pub fn authalic_evolution(
             for i in 0..n {
                 trial[i] = (positions[i] + t * dir[i]).normalize_or(positions[i]);
             }
-            let e = problem.energy(&trial);
+            let (e, sd) = problem.energy_and_spread(&trial);
             if e <= energy + 1e-4 * t * slope && e < energy {
+                spread = sd;
                 problem.gradient(&trial, &mut g_new);
                 let mut s: Vec<Vec3> = (0..n).map(|i| trial[i] - positions[i]).collect();
                 let mut y: Vec<Vec3> = (0..n).map(|i| g_new[i] - g[i]).collect();
@@ -370,11 +390,6 @@ pub fn authalic_evolution(
         }
         progress.report(progress_stage, (it + 1) as Real / opts.max_iterations.max(1) as Real)?;
         if !accepted {
-            if std::env::var("UNTANGLE_DEBUG").is_ok() {
-                let rs: Vec<Real> = faces.iter().enumerate().map(|(t, f)| spherical_triangle_area(positions[f[0]], positions[f[1]], positions[f[2]]) / problem.target[t]).collect();
-                let mn = rs.iter().cloned().fold(Real::INFINITY, Real::min);
-                eprintln!("authalic stall at it {it}: energy {energy:e}, max_len {max_len:e}, slope {slope:e}, t {t:e}, min r {mn:e}");
-            }
             if s_hist.is_empty() {
                 break;
             }

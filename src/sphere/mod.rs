@@ -188,8 +188,10 @@ fn check_options(opts: &SphereMapOptions) -> Result<()> {
         return bad("cmcf_steps", "must be >= 1");
     }
     let a = &opts.authalic_options;
-    if !(a.preconditioner_eps > 0.0) || !(a.max_step > 0.0) || !(a.tolerance >= 0.0) || !(a.energy_target >= 0.0) {
-        return bad("authalic_options", "preconditioner_eps and max_step must be > 0, tolerance and energy_target >= 0");
+    if !(a.preconditioner_eps > 0.0) || !(a.max_step > 0.0) || !(a.tolerance >= 0.0) || !(a.energy_target >= 0.0)
+        || !(a.distortion_target >= 0.0)
+    {
+        return bad("authalic_options", "preconditioner_eps and max_step must be > 0, tolerance, energy_target and distortion_target >= 0");
     }
     Ok(())
 }
@@ -197,7 +199,7 @@ fn check_options(opts: &SphereMapOptions) -> Result<()> {
 /// Maps a closed genus-zero mesh to the unit sphere: conformalized mean curvature flow, projection,
 /// Moebius centring (weights = original face areas normalised), then (optionally) authalic evolution.
 ///
-/// `mesh` should be validated (closed, manifold, genus zero; see [`crate::mesh::validate`]); this function
+/// `mesh` should be validated (closed, manifold, genus zero; see [`crate::mesh::validate()`]); this function
 /// re-checks only what it needs to avoid panics (indices, finiteness, degenerate faces). The result
 /// depends only on the shape: it is equivariant under rotation and invariant under translation and
 /// uniform scaling of the input (up to round-off).
@@ -207,8 +209,10 @@ fn check_options(opts: &SphereMapOptions) -> Result<()> {
 /// # Errors
 /// [`MeshError`] for unusable input; [`Error::InvalidOption`]; [`crate::NumericalError::Diverged`] when the
 /// flow blows up or collapses; [`crate::NumericalError::NotPositiveDefinite`] if a system cannot be
-/// factored; [`Error::Cancelled`] from `progress`. Inverted triangles that remain are reported in the
-/// diagnostics, not as an error.
+/// factored; [`crate::NumericalError::NotConverged`] when the authalic stage's untangler cannot remove the
+/// curvature flow's inverted triangles (so a map returned with `authalic` on is never inverted);
+/// [`Error::Cancelled`] from `progress`. With `authalic` off, the flow's inverted triangles are only
+/// counted in the diagnostics.
 pub fn sphere_map(mesh: &TriMesh, opts: &SphereMapOptions, progress: &Progress) -> Result<SphereMap> {
     check_input(mesh)?;
     check_options(opts)?;

@@ -6,10 +6,13 @@
 //! gnomonic chart centred on the (normalised) mean of the boundary vertices. The gnomonic projection
 //! `p -> p / (p . n)` maps great circles to straight lines and preserves the sign of `a.(b x c)` for
 //! points of the open hemisphere around `n`, so a spherical triangle is positively oriented exactly when
-//! its chart image is. Once the boundary is a strictly convex polygon, the interior vertices are placed by
-//! a Tutte (convex-combination) embedding with positive weights, which is bijective onto the polygon
-//! (Tutte 1963, Floater 2003); they are mapped back to the sphere and the patch is kept if every face is
-//! positively oriented (a round-off guard), otherwise growth continues.
+//! its chart image is. The interior vertices are placed by a Tutte (convex-combination) embedding with
+//! positive weights, which is bijective when the boundary polygon is convex (Tutte 1963, Floater 2003);
+//! they are mapped back to the sphere and the patch is kept if every face is positively oriented with
+//! `a.(b x c) > 1e-24` (the boundary is usually not convex, so this check decides). Otherwise the patch
+//! grows at the reflex vertices of its boundary (where a convex-combination embedding folds) and is tried
+//! again; if no growth within the ring budget succeeds, the attempt that removed the most inverted faces
+//! is kept and the next round starts from the clusters left.
 //!
 //! Weights: mean-value weights of the *original* mesh's angles, symmetrised
 //! `w_ij = (tan(a/2) + tan(b/2)) / |e_ij|` summed over both endpoints' views (always positive), so the
@@ -27,6 +30,12 @@ use crate::operators::SparseCholesky;
 use std::collections::HashMap;
 
 const STAGE: &str = "sphere untangling";
+
+/// A re-embedded patch is accepted only if every face has `a.(b x c)` (about twice its spherical area,
+/// steradians) above this: the curvature flow's most compressed faces are ~1e-21 sr, while Tutte
+/// embeddings of compressed tubes can reach 1e-31 sr, where vertex coordinates (spacing 1e-16) no longer
+/// resolve the triangle and the authalic gradient is round-off.
+const MIN_ORIENT: Real = 1e-24;
 
 /// What [`untangle`] did.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
@@ -240,8 +249,7 @@ fn repair_cluster(
             }
         }
         if patch.len() * 2 > nf {
-            dbg_reason("toobig");
-            break;
+                       break;
         }
         // Fill holes: complement components other than the largest join the patch.
         fill_holes(faces.len(), adj, in_patch, &mut patch);
@@ -249,25 +257,24 @@ fn repair_cluster(
             break;
         }
         // Boundary loop.
-        let Some(boundary) = boundary_loop(faces, adj, in_patch, &patch) else { dbg_reason("loop"); continue };
+        let Some(boundary) = boundary_loop(faces, adj, in_patch, &patch) else { continue };
         // Chart.
         let centre = boundary.iter().map(|&v| positions[v]).sum::<Vec3>().normalize_or_zero();
         if centre == Vec3::ZERO || boundary.iter().any(|&v| !(positions[v].dot(centre) > 0.2)) {
-            dbg_reason("hemisphere");
-            continue;
+                       continue;
         }
         let (e1, e2) = centre.any_orthonormal_pair();
-        // e1 x e2 == centre for glam's any_orthonormal_pair? Enforce it.
+        // Right-handed chart basis: e1 x e2 = centre.
         let e2 = if e1.cross(e2).dot(centre) > 0.0 { e2 } else { -e2 };
         let chart = |p: Vec3| -> [Real; 2] {
             let q = p / p.dot(centre);
             [q.dot(e1), q.dot(e2)]
         };
         let b2: Vec<[Real; 2]> = boundary.iter().map(|&v| chart(positions[v])).collect();
-        if std::env::var("UNTANGLE_CONVEX").is_ok() && !strictly_convex(&b2) {
-            dbg_reason("convex");
-            continue;
-        }
+        // A strictly convex boundary would guarantee a bijective embedding (Tutte, Floater), but k-ring
+        // boundaries are almost never convex (they zig-zag): any simple loop is tried, the result is
+        // checked, and a failure grows the patch at its reflex vertices (measured: requiring convexity
+        // repaired no cluster of Sumner cat-01 within 40 rings).
         // Tutte embedding of the interior.
         *stamp += 1;
         let bstamp = *stamp;
@@ -325,7 +332,7 @@ fn repair_cluster(
                 .iter()
                 .filter(|&&t| {
                     let f = faces[t];
-                    !(orient(x[f[0]], x[f[1]], x[f[2]]) > 0.0)
+                    !(orient(x[f[0]], x[f[1]], x[f[2]]) > MIN_ORIENT)
                 })
                 .count()
         };
@@ -351,8 +358,7 @@ fn repair_cluster(
             best = None;
             break;
         }
-        dbg_reason("tutte-inverted");
-        // Remember the re-embedding that lowers the global count the most (used if no ring succeeds).
+               // Remember the re-embedding that lowers the global count the most (used if no ring succeeds).
         let gain = before as isize - after as isize;
         if gain > 0 && best.as_ref().map_or(true, |b: &(isize, Vec<(usize, Vec3)>, usize)| gain > b.0) {
             best = Some((gain, interior.iter().map(|&v| (v, positions[v])).collect(), patch.len()));
@@ -450,32 +456,4 @@ fn boundary_loop(faces: &[[usize; 3]], adj: &Adjacency, in_patch: &[bool], patch
         return None;
     }
     Some(lp)
-}
-
-/// Whether the closed polygon (counter-clockwise expected) turns strictly left at every vertex and winds
-/// exactly once.
-fn strictly_convex(p: &[[Real; 2]]) -> bool {
-    let k = p.len();
-    let mut turning = 0.0;
-    for i in 0..k {
-        let a = p[(i + k - 1) % k];
-        let b = p[i];
-        let c = p[(i + 1) % k];
-        let u = [b[0] - a[0], b[1] - a[1]];
-        let v = [c[0] - b[0], c[1] - b[1]];
-        let cross = u[0] * v[1] - u[1] * v[0];
-        let dot = u[0] * v[0] + u[1] * v[1];
-        let scale = (u[0] * u[0] + u[1] * u[1]).sqrt() * (v[0] * v[0] + v[1] * v[1]).sqrt();
-        if !(cross > 1e-12 * scale) {
-            return false;
-        }
-        turning += cross.atan2(dot);
-    }
-    (turning - 2.0 * std::f64::consts::PI).abs() < 1e-6
-}
-
-fn dbg_reason(r: &str) {
-    if std::env::var("UNTANGLE_DEBUG").is_ok() {
-        eprintln!("untangle: {r}");
-    }
 }
