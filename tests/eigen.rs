@@ -5,7 +5,6 @@
 //!   solver: eigenvalues to 1e-8 relative, eigenspaces to 1e-8, M-orthonormality to 1e-10;
 //! * the analytic spectrum of the unit sphere: lambda = l (l + 1) with multiplicity 2l + 1.
 
-use std::collections::HashMap;
 
 use cubecorr::math::Vec3;
 use cubecorr::operators::eigen::{
@@ -20,69 +19,7 @@ use nalgebra_sparse::CscMatrix;
 
 /// Icosphere of radius 1: icosahedron subdivided `level` times (10 * 4^level + 2 vertices), CCW outward.
 fn icosphere(level: usize) -> TriMesh {
-    let t = (1.0 + 5f64.sqrt()) / 2.0;
-    let mut p: Vec<Vec3> = [
-        (-1.0, t, 0.0),
-        (1.0, t, 0.0),
-        (-1.0, -t, 0.0),
-        (1.0, -t, 0.0),
-        (0.0, -1.0, t),
-        (0.0, 1.0, t),
-        (0.0, -1.0, -t),
-        (0.0, 1.0, -t),
-        (t, 0.0, -1.0),
-        (t, 0.0, 1.0),
-        (-t, 0.0, -1.0),
-        (-t, 0.0, 1.0),
-    ]
-    .iter()
-    .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
-    .collect();
-    let mut f: Vec<[usize; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    for _ in 0..level {
-        let mut mid: HashMap<(usize, usize), usize> = HashMap::new();
-        let mut nf = Vec::with_capacity(f.len() * 4);
-        let mut midpoint = |a: usize, b: usize, p: &mut Vec<Vec3>| -> usize {
-            let key = (a.min(b), a.max(b));
-            *mid.entry(key).or_insert_with(|| {
-                p.push(((p[a] + p[b]) * 0.5).normalize());
-                p.len() - 1
-            })
-        };
-        for &[a, b, c] in &f {
-            let ab = midpoint(a, b, &mut p);
-            let bc = midpoint(b, c, &mut p);
-            let ca = midpoint(c, a, &mut p);
-            nf.extend_from_slice(&[[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-        }
-        f = nf;
-    }
-    let mesh = TriMesh::new(p, f);
-    // Outward orientation check (the icosahedron table above is CCW outward).
-    let [a, b, c] = mesh.corners(0);
-    assert!((b - a).cross(c - a).dot(a + b + c) > 0.0);
-    mesh
+    cubecorr::mesh::generate::icosphere(level as u32)
 }
 
 /// A deterministic pseudo-random number in [-1, 1) (splitmix64).

@@ -7,7 +7,6 @@
 //!
 //! Run with `cargo test --test geodesic -- --nocapture` to see the measured error figures.
 
-use std::collections::HashMap;
 
 use cubecorr::eval::{dijkstra_distances, fast_marching_distances, HeatGeodesics, HeatOptions};
 use cubecorr::math::Vec3;
@@ -16,65 +15,7 @@ use cubecorr::TriMesh;
 
 /// Unit icosphere: icosahedron with `level` loop-free midpoint subdivisions, projected to the sphere.
 fn icosphere(level: usize) -> TriMesh {
-    let t = (1.0 + 5f64.sqrt()) / 2.0;
-    let mut positions: Vec<Vec3> = [
-        (-1.0, t, 0.0),
-        (1.0, t, 0.0),
-        (-1.0, -t, 0.0),
-        (1.0, -t, 0.0),
-        (0.0, -1.0, t),
-        (0.0, 1.0, t),
-        (0.0, -1.0, -t),
-        (0.0, 1.0, -t),
-        (t, 0.0, -1.0),
-        (t, 0.0, 1.0),
-        (-t, 0.0, -1.0),
-        (-t, 0.0, 1.0),
-    ]
-    .iter()
-    .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
-    .collect();
-    let mut faces: Vec<[usize; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    for _ in 0..level {
-        let mut mid: HashMap<(usize, usize), usize> = HashMap::new();
-        let mut midpoint = |a: usize, b: usize, pos: &mut Vec<Vec3>| {
-            let key = (a.min(b), a.max(b));
-            *mid.entry(key).or_insert_with(|| {
-                pos.push(((pos[a] + pos[b]) * 0.5).normalize());
-                pos.len() - 1
-            })
-        };
-        let mut next = Vec::with_capacity(faces.len() * 4);
-        for &[a, b, c] in &faces {
-            let ab = midpoint(a, b, &mut positions);
-            let bc = midpoint(b, c, &mut positions);
-            let ca = midpoint(c, a, &mut positions);
-            next.extend_from_slice(&[[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-        }
-        faces = next;
-    }
-    TriMesh::new(positions, faces)
+    cubecorr::mesh::generate::icosphere(level as u32)
 }
 
 /// Flat n x n patch on [0, 1]^2, interior vertices jittered by up to 0.3 h (seeded), alternating diagonals.
