@@ -44,7 +44,8 @@ pub struct RegistrationOptions {
     pub warps: usize,
     /// Levels of the image pyramid inside one solve (1 = solve at the level's size only). Default 2.
     pub pyramid_levels: usize,
-    /// Jacobi relaxation factor (1 = Jacobi; up to ~1.9 over-relaxes). Default 1.0.
+    /// Jacobi relaxation factor in `(0, 1.2]` (1 = plain Jacobi). Over-relaxed Jacobi (unlike SOR) diverges:
+    /// omega 1.5 blew the flow up to 4e7 px on a 6-face test, while 1.0 and 1.2 stayed bounded. Default 1.0.
     pub omega: f32,
     /// Cube margin beyond each face edge, as a fraction of the face width, in `[0, 0.45]`. Default 0.25.
     pub margin: Real,
@@ -324,8 +325,8 @@ fn check_options(o: &RegistrationOptions, nk: usize) -> Result<()> {
     if !(0.0..=o.margin).contains(&o.blend) {
         return bad("blend", "must be in [0, margin]");
     }
-    if !(o.omega > 0.0 && o.omega < 2.0) {
-        return bad("omega", "must be in (0, 2)");
+    if !(o.omega > 0.0 && o.omega <= 1.2) {
+        return bad("omega", "must be in (0, 1.2] (over-relaxed Jacobi diverges)");
     }
     if !(o.max_step.is_finite() && o.max_step > 0.0) {
         return bad("max_step", "must be positive");
