@@ -7,40 +7,11 @@
 use cubecorr::math::Vec3;
 use cubecorr::optical_flow::{register, sample_cube, solve_flow, CubeMap, CubeProjection, MeshSampler, RegistrationOptions, SolveSettings};
 use cubecorr::Progress;
-use std::collections::HashMap;
 use std::time::Instant;
 
 fn icosphere(subdiv: usize) -> (Vec<Vec3>, Vec<[usize; 3]>) {
-    let t = (1.0 + 5f64.sqrt()) / 2.0;
-    let mut p: Vec<Vec3> = [
-        (-1.0, t, 0.0), (1.0, t, 0.0), (-1.0, -t, 0.0), (1.0, -t, 0.0),
-        (0.0, -1.0, t), (0.0, 1.0, t), (0.0, -1.0, -t), (0.0, 1.0, -t),
-        (t, 0.0, -1.0), (t, 0.0, 1.0), (-t, 0.0, -1.0), (-t, 0.0, 1.0),
-    ]
-    .iter()
-    .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
-    .collect();
-    let mut f: Vec<[usize; 3]> = vec![
-        [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
-        [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
-    ];
-    for _ in 0..subdiv {
-        let mut mid: HashMap<(usize, usize), usize> = HashMap::new();
-        let mut nf = Vec::with_capacity(f.len() * 4);
-        for tri in &f {
-            let mut m = [0usize; 3];
-            for c in 0..3 {
-                let (a, b) = (tri[c], tri[(c + 1) % 3]);
-                m[c] = *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                    p.push((p[a] + p[b]).normalize());
-                    p.len() - 1
-                });
-            }
-            nf.extend_from_slice(&[[tri[0], m[0], m[2]], [tri[1], m[1], m[0]], [tri[2], m[2], m[1]], [m[0], m[1], m[2]]]);
-        }
-        f = nf;
-    }
-    (p, f)
+    let m = cubecorr::mesh::generate::icosphere(subdiv as u32);
+    (m.positions, m.faces)
 }
 
 fn signal(p: &[Vec3], shift: Vec3) -> Vec<Vec<f64>> {
