@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use cubecorr::align::{self, AlignOptions};
-use cubecorr::eval::{border_vertices, ErrorSummary, GroundTruth, HeatGeodesics, HeatOptions};
+use cubecorr::eval::{border_sources_on_target, ErrorSummary, GroundTruth, HeatGeodesics, HeatOptions};
 use cubecorr::evaluate::evaluate_forward_with;
 use cubecorr::hks::{HksOptions, HksSolver};
 use cubecorr::math::{Mat3, Vec3};
@@ -149,9 +149,9 @@ impl Evaluator {
         src_pos.iter().map(|p| (loc.nearest_point(*p), loc.nearest_vertex(*p))).unzip()
     }
 
-    fn nge(&self, src_pos: &[Vec3], tgt_pos: &[Vec3], border_from: &[Vec3]) -> Nge {
+    fn nge(&self, src_pos: &[Vec3], tgt_pos: &[Vec3], target_sphere: &[Vec3]) -> Nge {
         let (fwd, fv) = self.forward(src_pos, tgt_pos);
-        self.nge_of(&fwd, &fv, border_from)
+        self.nge_of(&fwd, &fv, target_sphere)
     }
 
     fn nge_full(&self, src_pos: &[Vec3], tgt_pos: &[Vec3], border_from: &[Vec3]) -> Vec<f64> {
@@ -161,11 +161,9 @@ impl Evaluator {
         evaluate_forward_with(&self.target, &self.geo, &fwd, &flags, &self.truth, &Progress::none()).expect("eval").per_vertex
     }
 
-    fn nge_of(&self, fwd: &[SurfacePoint], fv: &[usize], border_from: &[Vec3]) -> Nge {
-        let mut flags = vec![false; fwd.len()];
-        for v in border_vertices(border_from, 0.1) {
-            flags[v] = true;
-        }
+    /// `target_sphere`: the target sphere map in the grid's frame (border vertices are taken on it).
+    fn nge_of(&self, fwd: &[SurfacePoint], fv: &[usize], target_sphere: &[Vec3]) -> Nge {
+        let flags = border_sources_on_target(target_sphere, &self.truth, fwd.len(), 0.1).expect("border flags");
         let e = evaluate_forward_with(&self.target, &self.geo, fwd, &flags, &self.truth, &Progress::none()).expect("eval");
         let mut hit = vec![false; self.target.vertex_count()];
         fv.iter().for_each(|&t| hit[t] = true);
@@ -237,7 +235,7 @@ fn diag(pair: &str, options: &MatchOptions) {
             continue;
         }
         let rotated = rotate(&src.sphere, *r);
-        let n0 = ev.nge(&rotated, &tgt.sphere, &rotated);
+        let n0 = ev.nge(&rotated, &tgt.sphere, &tgt.sphere);
         println!("{}", line(&format!("{name} rotation only"), &n0));
         let mut rg = Registrar::new(&rotated, &a.faces, &src.channels, &tgt.sphere, &b.faces, &tgt.channels, &reg).expect("registrar");
         println!("   initial residual {:.4} sym {:.4}", rg.residual(), rg.symmetric_residual());
@@ -245,7 +243,7 @@ fn diag(pair: &str, options: &MatchOptions) {
             let t = Instant::now();
             let res = rg.run_level(&Progress::none()).expect("level");
             let secs = t.elapsed().as_secs_f64();
-            let n = ev.nge(rg.src_positions(), rg.tgt_positions(), &rotated);
+            let n = ev.nge(rg.src_positions(), rg.tgt_positions(), &tgt.sphere);
             let inv = (
                 cubecorr::sphere::count_inverted(rg.src_positions(), &a.faces),
                 cubecorr::sphere::count_inverted(rg.tgt_positions(), &b.faces),
@@ -301,7 +299,7 @@ fn sweep(jsons: &[String]) {
             let t = Instant::now();
             let r = match_prepared(&src, &tgt, &o, &Progress::none()).expect("match");
             let secs = t.elapsed().as_secs_f64();
-            let n = ev.nge_of(&r.forward, &r.forward_vertices, &r.source_sphere_initial);
+            let n = ev.nge_of(&r.forward, &r.forward_vertices, &r.target_sphere_initial);
             println!(
                 "{}  chosen {} of {}  {:.1}s",
                 line(&format!("{pair} {js}"), &n),
@@ -341,7 +339,7 @@ fn end_to_end() {
             println!("   {stage:<28} {s:>7.3} s");
         }
         let ev = Evaluator::new(&b);
-        let n = ev.nge_of(&r.forward, &r.forward_vertices, &r.source_sphere_initial);
+        let n = ev.nge_of(&r.forward, &r.forward_vertices, &r.target_sphere_initial);
         println!("{}", line(&format!("   NGE {pair}"), &n));
         for (i, c) in r.report.candidates.iter().enumerate() {
             println!("   candidate {i}: corr {:.4} angle {:.1} residual {:.4}{}", c.candidate.correlation, c.angle_degrees, c.residual, if i == r.report.chosen { " <- chosen" } else { "" });

@@ -272,6 +272,10 @@ pub struct MatchResult {
     /// Source sphere-map positions (#Vs) after the chosen rotation and before the flow, in the frame of the
     /// registration grid: the border-vertex figures are taken on these.
     pub source_sphere_initial: Vec<Vec3>,
+    /// Target sphere-map positions (#Vt) before the flow, in the frame of the registration grid (the target
+    /// is not rotated): the seed's border vertices are taken on these
+    /// ([`crate::eval::border_sources_on_target`]).
+    pub target_sphere_initial: Vec<Vec3>,
     /// What happened.
     pub report: MatchReport,
 }
@@ -548,6 +552,7 @@ pub fn match_prepared(src: &PreparedShape, tgt: &PreparedShape, options: &MatchO
         source_sphere: reg.src_positions,
         target_sphere: reg.tgt_positions,
         source_sphere_initial: rotate(&src.sphere, candidates[chosen].rotation),
+        target_sphere_initial: tgt.sphere.clone(),
         report,
     })
 }

@@ -9,7 +9,7 @@ use wasm_bindgen::prelude::*;
 use crate::mesh::io::{read_mesh, write_mesh, Format, ReadOptions};
 use crate::mesh::validate::{analyze, MeshReport};
 use crate::mesh::generate;
-use crate::eval::{border_vertices, cqc_csv, cqc_svg, GroundTruth, SEED_BORDER_MARGIN};
+use crate::eval::{border_sources_on_target, cqc_csv, cqc_svg, GroundTruth, SEED_BORDER_MARGIN};
 use crate::evaluate::{evaluate_forward, Evaluation as EvalResult};
 use crate::math::Vec3;
 use crate::mesh::io::read_vts;
@@ -126,6 +126,7 @@ pub struct Correspondence {
     backward: Vec<SurfacePoint>,
     backward_vertices: Vec<usize>,
     source_sphere: Vec<Vec3>,
+    target_sphere: Vec<Vec3>,
     report: String,
 }
 
@@ -191,11 +192,17 @@ impl Correspondence {
     pub fn backward_vertices(&self) -> Vec<u32> {
         self.backward_vertices.iter().map(|&v| v as u32).collect()
     }
-    /// #Vs*3 source sphere positions (after the chosen rotation, before the flow) used for border figures;
+    /// #Vs*3 source sphere positions (after the chosen rotation, before the flow, in the grid's frame);
     /// empty for a correspondence rebuilt from arrays without them.
     #[wasm_bindgen(js_name = sourceSphere)]
     pub fn source_sphere(&self) -> Vec<f64> {
         self.source_sphere.iter().flat_map(|p| [p.x, p.y, p.z]).collect()
+    }
+    /// #Vt*3 target sphere positions (before the flow, in the grid's frame), on which the seed's border
+    /// vertices are taken; empty for a correspondence rebuilt from arrays without them.
+    #[wasm_bindgen(js_name = targetSphere)]
+    pub fn target_sphere(&self) -> Vec<f64> {
+        self.target_sphere.iter().flat_map(|p| [p.x, p.y, p.z]).collect()
     }
     /// The run's report (options, stage seconds, rotation, bijectivity, flow device) as JSON.
     #[wasm_bindgen(js_name = reportJson)]
@@ -204,7 +211,8 @@ impl Correspondence {
     }
 
     /// Rebuilds a correspondence from saved arrays (session files). Nearest vertices are taken as the
-    /// corner with the largest weight; `source_sphere` (#Vs*3) may be empty.
+    /// corner with the largest weight; `source_sphere` (#Vs*3) and `target_sphere` (#Vt*3) may be empty
+    /// (border figures are then left empty).
     #[wasm_bindgen(js_name = fromArrays)]
     #[allow(clippy::too_many_arguments)]
     pub fn from_arrays(
@@ -213,6 +221,7 @@ impl Correspondence {
         backward_faces: &[u32],
         backward_bary: &[f64],
         source_sphere: &[f64],
+        target_sphere: &[f64],
         src: &Mesh,
         tgt: &Mesh,
     ) -> Result<Correspondence, JsError> {
@@ -231,12 +240,17 @@ impl Correspondence {
         if !sphere.is_empty() && sphere.len() != forward.len() {
             return Err(JsError::new("source sphere size does not match the source mesh"));
         }
+        let target_sphere: Vec<Vec3> = target_sphere.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect();
+        if !target_sphere.is_empty() && target_sphere.len() != backward.len() {
+            return Err(JsError::new("target sphere size does not match the target mesh"));
+        }
         Ok(Correspondence {
             forward_vertices: forward.iter().map(|p| corner_vertex(&tgt.mesh, p)).collect(),
             backward_vertices: backward.iter().map(|p| corner_vertex(&src.mesh, p)).collect(),
             forward,
             backward,
             source_sphere: sphere,
+            target_sphere,
             report: "{}".into(),
         })
     }
@@ -268,6 +282,7 @@ pub fn match_meshes(src: &Mesh, tgt: &Mesh, options_json: &str, on_progress: &js
         backward: r.backward,
         backward_vertices: r.backward_vertices,
         source_sphere: r.source_sphere_initial,
+        target_sphere: r.target_sphere_initial,
     })
 }
 
@@ -325,10 +340,12 @@ pub fn evaluate(
     if corr.forward.len() != src.mesh.vertex_count() {
         return Err(JsError::new("the correspondence does not belong to this source mesh"));
     }
-    let mut border = vec![false; corr.forward.len()];
-    for v in border_vertices(&corr.source_sphere, SEED_BORDER_MARGIN) {
-        border[v] = true;
-    }
+    // Border vertices as the seed takes them: sources whose true match lies in the target grid's margins.
+    let border = if corr.target_sphere.len() == tgt.mesh.vertex_count() {
+        border_sources_on_target(&corr.target_sphere, &truth, corr.forward.len(), SEED_BORDER_MARGIN).map_err(js_err)?
+    } else {
+        vec![false; corr.forward.len()]
+    };
     let inner = evaluate_forward(&tgt.mesh, &corr.forward, &border, &truth, &Progress::none()).map_err(js_err)?;
     Ok(Evaluation { inner })
 }

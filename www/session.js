@@ -38,6 +38,7 @@ export function encode({ meshes, options, corr, gt, camera, pick }) {
       forwardFaces: packArray(corr.forwardFaces), forwardBary: packArray(corr.forwardBary),
       backwardFaces: packArray(corr.backwardFaces), backwardBary: packArray(corr.backwardBary),
       sourceSphere: corr.sourceSphere && corr.sourceSphere.length ? packArray(corr.sourceSphere) : null,
+      targetSphere: corr.targetSphere && corr.targetSphere.length ? packArray(corr.targetSphere) : null,
     } : null,
     groundTruth: { src: gt.src ? packArray(gt.src) : null, tgt: gt.tgt ? packArray(gt.tgt) : null },
     view: { camera, pick },
@@ -65,6 +66,7 @@ export function decode(text) {
     forwardFaces: unpackArray(mp.forwardFaces, Uint32Array, 'forwardFaces'), forwardBary: unpackArray(mp.forwardBary, Float64Array, 'forwardBary'),
     backwardFaces: unpackArray(mp.backwardFaces, Uint32Array, 'backwardFaces'), backwardBary: unpackArray(mp.backwardBary, Float64Array, 'backwardBary'),
     sourceSphere: mp.sourceSphere ? unpackArray(mp.sourceSphere, Float64Array, 'sourceSphere') : new Float64Array(0),
+    targetSphere: mp.targetSphere ? unpackArray(mp.targetSphere, Float64Array, 'targetSphere') : new Float64Array(0),
   } : null;
   const g = doc.groundTruth || {};
   const gt = { src: g.src ? unpackArray(g.src, Uint32Array, 'ground truth') : null, tgt: g.tgt ? unpackArray(g.tgt, Uint32Array, 'ground truth') : null };

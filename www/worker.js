@@ -34,6 +34,8 @@ function corrArrays(c) {
     backwardFaces: c.backwardFaces(), backwardBary: c.backwardBary(), backwardVertices: c.backwardVertices(),
     // #Vs*3 source sphere positions (border-vertex figures); not in every build
     sourceSphere: typeof c.sourceSphere === 'function' ? c.sourceSphere() : new Float64Array(0),
+    // #Vt*3 target sphere positions: the seed's border vertices are taken on these
+    targetSphere: typeof c.targetSphere === 'function' ? c.targetSphere() : new Float64Array(0),
     report,
   };
 }
@@ -85,13 +87,13 @@ const ops = {
     r.seconds = (performance.now() - t0) / 1000;
     return r;
   },
-  setCorrespondence({ forwardFaces, forwardBary, backwardFaces, backwardBary, sourceSphere }) {
+  setCorrespondence({ forwardFaces, forwardBary, backwardFaces, backwardBary, sourceSphere, targetSphere }) {
     const src = need('src'), tgt = need('tgt');
     freeCorr();
-    // Builds whose fromArrays also takes the source sphere (#Vs*3, may be empty) declare 7 parameters.
-    corr = cc.Correspondence.fromArrays.length >= 7
-      ? cc.Correspondence.fromArrays(forwardFaces, forwardBary, backwardFaces, backwardBary, sourceSphere || new Float64Array(0), src, tgt)
-      : cc.Correspondence.fromArrays(forwardFaces, forwardBary, backwardFaces, backwardBary, src, tgt);
+    // fromArrays(forward faces/bary, backward faces/bary, source sphere #Vs*3, target sphere #Vt*3, src, tgt);
+    // either sphere may be empty.
+    corr = cc.Correspondence.fromArrays(forwardFaces, forwardBary, backwardFaces, backwardBary,
+      sourceSphere || new Float64Array(0), targetSphere || new Float64Array(0), src, tgt);
     return corrArrays(corr);
   },
   evaluate({ gtSrc, gtTgt }) {

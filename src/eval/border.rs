@@ -16,7 +16,9 @@
 
 use std::f64::consts::{PI, TAU};
 
+use super::GroundTruth;
 use crate::math::Vec3;
+use crate::Result;
 
 /// The seed paper's margin: 10% of the theta and phi ranges.
 pub const SEED_BORDER_MARGIN: f64 = 0.1;
@@ -65,9 +67,47 @@ pub fn border_vertices(sphere_positions: &[Vec3], margin_fraction: f64) -> Vec<u
         .collect()
 }
 
+/// Border flags of the *source* vertices taken on the *target* grid, as the seed evaluates them: source
+/// vertex `s` is a border vertex when its ground-truth target vertex `t(s)` lies in the margins of the target
+/// sphere map (`target_sphere[t(s)]`, see [`is_border_position`]). These are the matches the
+/// equirectangular grid has to carry across its poles and seam.
+///
+/// - `target_sphere`: #Vt target sphere-map positions in the frame of the registration grid (before the
+///   flow; only directions are used);
+/// - `truth`: the ground truth; `source_vertices`: #Vs. Sources without a ground truth are not flagged.
+///
+/// Returns #Vs flags.
+///
+/// # Errors
+/// As [`GroundTruth::resolve`] (wrong counts, indices out of range).
+pub fn border_sources_on_target(
+    target_sphere: &[Vec3],
+    truth: &GroundTruth,
+    source_vertices: usize,
+    margin_fraction: f64,
+) -> Result<Vec<bool>> {
+    let (src, tgt) = truth.resolve(source_vertices, target_sphere.len())?;
+    let mut flags = vec![false; source_vertices];
+    for (s, t) in src.into_iter().zip(tgt) {
+        flags[s] = is_border_position(target_sphere[t], margin_fraction);
+    }
+    Ok(flags)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn border_sources_follow_their_ground_truth_on_the_target() {
+        // target vertex 0 at the north pole (border), 1 on the equator at phi = pi (interior)
+        let tgt = [Vec3::Z, Vec3::new(-1.0, 0.0, 0.0)];
+        let truth = GroundTruth::Pairs { src: vec![2, 0], tgt: vec![0, 1] };
+        assert_eq!(border_sources_on_target(&tgt, &truth, 3, SEED_BORDER_MARGIN).unwrap(), vec![false, false, true]);
+        let id = border_sources_on_target(&tgt, &GroundTruth::Identity, 2, SEED_BORDER_MARGIN).unwrap();
+        assert_eq!(id, vec![true, false]);
+        assert!(border_sources_on_target(&tgt, &GroundTruth::Identity, 3, SEED_BORDER_MARGIN).is_err());
+    }
 
     #[test]
     fn angles_follow_iso_convention() {

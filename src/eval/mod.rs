@@ -34,7 +34,7 @@ mod geodesic_error;
 mod graph_geodesic;
 mod nid;
 
-pub use border::{border_vertices, is_border_position, sphere_angles, SEED_BORDER_MARGIN};
+pub use border::{border_sources_on_target, border_vertices, is_border_position, sphere_angles, SEED_BORDER_MARGIN};
 pub use cqc::{cqc_csv, cqc_curve, cqc_svg, summarize, ErrorSummary, CQC_MAX_R};
 pub use geodesic::{GeodesicSolver, HeatGeodesics, HeatOptions};
 pub use geodesic_error::{

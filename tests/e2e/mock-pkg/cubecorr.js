@@ -115,7 +115,7 @@ export class Correspondence {
   backwardBary() { return this.bw.bary.slice(); }
   backwardVertices() { return this.bw.verts.slice(); }
   reportJson() { return JSON.stringify(this.report); }
-  static fromArrays(ff, fb, bf, bb, src, tgt) {
+  static fromArrays(ff, fb, bf, bb, _sourceSphere, _targetSphere, src, tgt) {
     const nearest = (faces, bary, m) => Uint32Array.from(faces, (f, i) => {
       const w = [bary[3 * i], bary[3 * i + 1], bary[3 * i + 2]];
       return m.f[f][w.indexOf(Math.max(...w))];

@@ -211,7 +211,7 @@ fn run_pair(
         let g = HeatGeodesics::new(target_mesh, &HeatOptions::default()).map_err(|e| e.to_string())?;
         geodesics.insert(pair.target.clone(), g);
     }
-    let e = evaluate_forward_with(target_mesh, &geodesics[&pair.target], &result.forward, &border_flags(&result.source_sphere_initial), &truth, &Progress::none())
+    let e = evaluate_forward_with(target_mesh, &geodesics[&pair.target], &result.forward, &border_flags(&result.target_sphere_initial, &truth, result.forward.len()).map_err(|e| e.to_string())?, &truth, &Progress::none())
         .map_err(|e| e.to_string())?;
     Ok(Row {
         status: String::new(),

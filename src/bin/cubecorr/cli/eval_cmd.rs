@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use cubecorr::eval::{border_vertices, cqc_csv, cqc_svg, ErrorSummary, GroundTruth, SEED_BORDER_MARGIN};
+use cubecorr::eval::{border_sources_on_target, cqc_csv, cqc_svg, ErrorSummary, GroundTruth, SEED_BORDER_MARGIN};
 use cubecorr::evaluate::{evaluate_forward, Evaluation};
 use cubecorr::math::Vec3;
 use cubecorr::nearest_point::SurfacePoint;
@@ -50,7 +50,7 @@ pub fn read_points(path: &Path) -> Result<Vec<SurfacePoint>> {
     Ok(out)
 }
 
-/// Reads `source_sphere.txt`: one `x y z` line per source vertex.
+/// Reads `source_sphere.txt` / `target_sphere.txt`: one `x y z` line per vertex.
 pub fn read_sphere(path: &Path) -> Result<Vec<Vec3>> {
     let text = std::fs::read_to_string(path)?;
     let mut out = Vec::new();
@@ -76,13 +76,10 @@ pub fn ground_truth(spec: &str) -> Result<GroundTruth> {
     GroundTruth::from_vts(&std::fs::read_to_string(a)?, &std::fs::read_to_string(b)?)
 }
 
-/// Border flags (#Vs) from the rotated source sphere.
-pub fn border_flags(sphere: &[Vec3]) -> Vec<bool> {
-    let mut flags = vec![false; sphere.len()];
-    for v in border_vertices(sphere, SEED_BORDER_MARGIN) {
-        flags[v] = true;
-    }
-    flags
+/// Border flags (#Vs) as the seed takes them: source vertices whose ground-truth match lies in the margins
+/// of the target sphere map (`target_sphere`, #Vt, grid frame).
+pub fn border_flags(target_sphere: &[Vec3], truth: &GroundTruth, source_vertices: usize) -> Result<Vec<bool>> {
+    border_sources_on_target(target_sphere, truth, source_vertices, SEED_BORDER_MARGIN)
 }
 
 /// Prints one summary line.
@@ -114,9 +111,23 @@ pub fn run(args: Args) -> Result<i32> {
     if let Some((v, p)) = forward.iter().enumerate().find(|(_, p)| p.face >= tgt.face_count()) {
         return Err(Error::InvalidOption { name: "DIR", message: format!("forward.txt line {}: face {} out of range", v + 1, p.face) });
     }
-    let sphere = read_sphere(&args.dir.join("source_sphere.txt"))?;
+    let sphere_path = args.dir.join("target_sphere.txt");
+    if !sphere_path.exists() {
+        return Err(Error::InvalidOption {
+            name: "DIR",
+            message: format!("{} is missing (written by `cubecorr match`; rerun it)", sphere_path.display()),
+        });
+    }
+    let sphere = read_sphere(&sphere_path)?;
+    if sphere.len() != tgt.vertex_count() {
+        return Err(Error::InvalidOption {
+            name: "DIR",
+            message: format!("target_sphere.txt has {} lines but the target has {} vertices", sphere.len(), tgt.vertex_count()),
+        });
+    }
     let truth = ground_truth(&args.gt)?;
-    let e = evaluate_forward(&tgt, &forward, &border_flags(&sphere), &truth, &Progress::none())?;
+    let border = border_flags(&sphere, &truth, src.vertex_count())?;
+    let e = evaluate_forward(&tgt, &forward, &border, &truth, &Progress::none())?;
     write_cqc(&args.dir, &e)?;
     if args.json {
         print_json(&to_json(&e));

@@ -76,7 +76,8 @@ fn write_indices(path: &Path, v: &[usize]) -> Result<()> {
 }
 
 /// Writes the files of a match into `dir`: forward.txt, forward_vertices.txt, backward.txt,
-/// backward_vertices.txt, source_sphere.txt (rotated sphere map before the flow, for border figures) and
+/// backward_vertices.txt, source_sphere.txt and target_sphere.txt (the sphere maps before the flow, in the
+/// grid's frame: the source rotated, the target as mapped; border figures are taken on the target one) and
 /// report.json.
 pub fn write_result(dir: &Path, result: &MatchResult, extra: serde_json::Value) -> Result<()> {
     std::fs::create_dir_all(dir)?;
@@ -84,11 +85,13 @@ pub fn write_result(dir: &Path, result: &MatchResult, extra: serde_json::Value) 
     write_indices(&dir.join("forward_vertices.txt"), &result.forward_vertices)?;
     write_points(&dir.join("backward.txt"), &result.backward)?;
     write_indices(&dir.join("backward_vertices.txt"), &result.backward_vertices)?;
-    let mut s = String::new();
-    for p in &result.source_sphere_initial {
-        let _ = writeln!(s, "{:.17} {:.17} {:.17}", p.x, p.y, p.z);
+    for (name, sphere) in [("source_sphere.txt", &result.source_sphere_initial), ("target_sphere.txt", &result.target_sphere_initial)] {
+        let mut s = String::new();
+        for p in sphere {
+            let _ = writeln!(s, "{:.17} {:.17} {:.17}", p.x, p.y, p.z);
+        }
+        std::fs::write(dir.join(name), s)?;
     }
-    std::fs::write(dir.join("source_sphere.txt"), s)?;
     let mut report = to_json(&result.report);
     if let (Some(obj), serde_json::Value::Object(extra)) = (report.as_object_mut(), extra) {
         obj.extend(extra);
