@@ -6,6 +6,9 @@
 //! `(stage, fraction)`; cancelling returns [`Error::Cancelled`]. The result depends only on the inputs and
 //! the options: there is no hidden randomness and no dependence on thread scheduling.
 
+use std::future::Future;
+use std::task::{Context, Poll, Waker};
+
 use serde::{Deserialize, Serialize};
 
 use crate::align::{self, AlignOptions, RotationCandidate};
@@ -14,6 +17,7 @@ use crate::hks::{HksOptions, HksSolver};
 use crate::math::{Mat3, Real, Vec3};
 use crate::mesh::validate;
 use crate::nearest_point::{MeshLocator, SurfacePoint};
+use crate::optical_flow::pyramid::FlowProblem;
 use crate::optical_flow::{self, GridKind, RegistrationOptions};
 use crate::sphere::count_inverted;
 use crate::sphere::{sphere_map, SphereDiagnostics, SphereMapOptions};
@@ -30,14 +34,19 @@ pub enum Grid {
     Equirect,
 }
 
-/// Where the Horn-Schunck iterations run.
+/// Where the Horn-Schunck flow solves run (see [`FlowEngine`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum FlowDevice {
-    /// GPU when an adapter exists, else CPU.
+    /// A hardware GPU adapter when one exists, else the CPU kernel: a software adapter (lavapipe,
+    /// SwiftShader, WARP) is slower than the CPU kernel (measured: lavapipe 393 ms vs CPU 180 ms per
+    /// 6 x 128^2 x 4 solve), so it is not used. When the GPU fails mid-run (device lost, validation error, a
+    /// buffer beyond the device's limits, a timeout) the run finishes on the CPU kernel from the same state,
+    /// with a notice in the report.
     #[default]
     Auto,
-    /// GPU only (error when there is none).
+    /// Any GPU adapter, software ones included. [`Error::Gpu`] when there is none, and when the GPU fails
+    /// mid-run (no fallback: the caller asked for the GPU).
     Gpu,
     /// CPU reference kernel.
     Cpu,
@@ -50,7 +59,7 @@ pub enum FlowDevice {
 pub struct MatchOptions {
     /// Registration grid. Default `cube`.
     pub grid: Grid,
-    /// Flow device. Default `auto` (the CPU kernel where no GPU path is available).
+    /// Flow device ([`FlowDevice`]). Default `auto` (a hardware GPU where one exists, else the CPU kernel).
     pub flow: FlowDevice,
     /// Image size per registration level, coarse to fine, pixels per side. Default `[16, 32, 64, 128]`.
     pub levels: Vec<usize>,
@@ -250,8 +259,17 @@ pub struct MatchReport {
     pub rotation: [[f64; 3]; 3],
     /// Map quality figures.
     pub bijectivity: Bijectivity,
-    /// Where the flow ran: "cpu" or "gpu".
+    /// Where the flow ran: "gpu" when every solve of the run ran on the GPU, else "cpu" (also after a
+    /// fallback mid-run; see `flow_notices`).
     pub flow_device: String,
+    /// Name of the GPU adapter found, whether it was used or not (`None`: no adapter was looked for or
+    /// found).
+    pub flow_adapter: Option<String>,
+    /// One-line notices about the flow device: why `auto` chose the CPU, or that the GPU failed and the run
+    /// finished on the CPU kernel (and why).
+    pub flow_notices: Vec<String>,
+    /// Flow solves run on the GPU and on the CPU, in that order.
+    pub flow_solves: (usize, usize),
 }
 
 /// The result of [`run`]: dense maps both ways.
@@ -425,35 +443,115 @@ pub fn prepare(mesh: &TriMesh, options: &MatchOptions, progress: &Progress) -> R
     })
 }
 
-/// Runs the whole pipeline from two meshes to dense maps: [`prepare`] both, then [`match_prepared`].
+/// Runs the whole pipeline from two meshes to dense maps: [`prepare`] both, then [`match_prepared`]. The flow
+/// device is chosen once, before anything else ([`FlowEngine::new_blocking`]), so that `flow: gpu` without
+/// a GPU fails at once.
 ///
 /// `source`, `target`: closed genus-zero manifold meshes (any units, any size; each is normalised internally).
 ///
 /// # Errors
 /// The validation error of either mesh, numerical failures, [`Error::Cancelled`] when `progress` cancels,
-/// [`Error::InvalidOption`] for bad options, [`Error::Gpu`] for `flow: gpu` where no GPU path exists.
+/// [`Error::InvalidOption`] for bad options, [`Error::Gpu`] for `flow: gpu` without a usable GPU or when the
+/// GPU fails under `flow: gpu` (on wasm32 `flow: gpu` needs [`run_async`]).
 pub fn run(source: &TriMesh, target: &TriMesh, options: &MatchOptions, progress: &Progress) -> Result<MatchResult> {
-    check_device(options)?;
-    let src = prepare(source, options, progress)?;
-    let tgt = prepare(target, options, progress)?;
-    match_prepared(&src, &tgt, options, progress)
+    options.check()?;
+    let mut engine = FlowEngine::new_blocking(options.flow)?;
+    run_with(source, target, options, &mut engine, progress)
 }
 
-fn check_device(options: &MatchOptions) -> Result<()> {
-    if options.flow == FlowDevice::Gpu {
-        return Err(Error::Gpu("this build has no GPU flow path; use flow: auto or cpu".into()));
+/// [`run`] with a given flow engine (reuse one GPU context for many runs, or inject one); the engine's own
+/// device choice wins over `options.flow`.
+///
+/// # Errors
+/// As [`run`].
+pub fn run_with(source: &TriMesh, target: &TriMesh, options: &MatchOptions, engine: &mut FlowEngine, progress: &Progress) -> Result<MatchResult> {
+    let src = prepare(source, options, progress)?;
+    let tgt = prepare(target, options, progress)?;
+    match_prepared_with(&src, &tgt, options, engine, progress)
+}
+
+/// [`run`] for callers that can await the GPU (the browser: WebGPU answers through promises). The same
+/// pipeline ([`match_prepared_async`]); the flow engine comes from [`FlowEngine::new`].
+///
+/// # Errors
+/// As [`run`].
+pub async fn run_async(source: &TriMesh, target: &TriMesh, options: &MatchOptions, progress: &Progress<'_>) -> Result<MatchResult> {
+    options.check()?;
+    let mut engine = FlowEngine::new(options.flow).await?;
+    let src = prepare(source, options, progress)?;
+    let tgt = prepare(target, options, progress)?;
+    match_prepared_async(&src, &tgt, options, &mut engine, progress).await
+}
+
+/// Matches two prepared shapes: rotation candidates, registration of each, maps from the best. Chooses the
+/// flow device from `options.flow` ([`FlowEngine::new_blocking`]); to match many pairs on one GPU context use
+/// [`match_prepared_with`].
+///
+/// # Errors
+/// Numerical failures, [`Error::Cancelled`], [`Error::InvalidOption`] for bad options or prepared shapes
+/// whose channel counts differ, [`Error::Gpu`] as in [`run`].
+pub fn match_prepared(src: &PreparedShape, tgt: &PreparedShape, options: &MatchOptions, progress: &Progress) -> Result<MatchResult> {
+    options.check()?;
+    let mut engine = FlowEngine::new_blocking(options.flow)?;
+    match_prepared_with(src, tgt, options, &mut engine, progress)
+}
+
+/// [`match_prepared`] on a given flow engine, synchronously: drives [`match_prepared_async`] to completion
+/// with a no-op waker (every flow solve of a native engine, CPU or GPU, completes without waiting on a
+/// waker).
+///
+/// # Errors
+/// As [`match_prepared`]; [`Error::Gpu`] if a solve would have to wait (a wasm32 WebGPU engine: use
+/// [`match_prepared_async`]).
+pub fn match_prepared_with(
+    src: &PreparedShape,
+    tgt: &PreparedShape,
+    options: &MatchOptions,
+    engine: &mut FlowEngine,
+    progress: &Progress,
+) -> Result<MatchResult> {
+    block_ready(match_prepared_async(src, tgt, options, engine, progress))
+}
+
+/// Polls `fut` once with a no-op waker: the synchronous driver of the one (async) pipeline. Every future of
+/// the pipeline is immediately ready except a WebGPU solve on wasm32, which is refused here (never a hang).
+fn block_ready<T>(fut: impl Future<Output = Result<T>>) -> Result<T> {
+    let mut fut = std::pin::pin!(fut);
+    let mut cx = Context::from_waker(Waker::noop());
+    match fut.as_mut().poll(&mut cx) {
+        Poll::Ready(r) => r,
+        Poll::Pending => Err(Error::Gpu("a GPU flow solve cannot complete synchronously here; use the async entry (run_async, matchMeshesAsync)".into())),
+    }
+}
+
+/// Runs the rest of the current level of `reg`: sample, solve on `engine`, advect, until the level is done.
+async fn run_level(reg: &mut optical_flow::Registrar<'_>, engine: &mut FlowEngine, progress: &Progress<'_>) -> Result<()> {
+    let level = reg.levels_done();
+    while reg.levels_done() == level {
+        let Some(problem) = reg.next_problem(progress)? else { break };
+        let flow = engine.solve(&problem).await?;
+        reg.apply_flow(&flow, progress)?;
     }
     Ok(())
 }
 
-/// Matches two prepared shapes: rotation candidates, registration of each, maps from the best.
+/// Matches two prepared shapes with the flow on `engine`: rotation candidates, registration of each on the
+/// coarse levels, selection, the best finished, maps. The one implementation behind [`run`],
+/// [`match_prepared`] (driven synchronously) and [`run_async`] (awaited); `options.flow` is not consulted
+/// (the engine decides).
 ///
 /// # Errors
-/// Numerical failures, [`Error::Cancelled`], [`Error::InvalidOption`] for bad options or prepared shapes
-/// whose channel counts differ.
-pub fn match_prepared(src: &PreparedShape, tgt: &PreparedShape, options: &MatchOptions, progress: &Progress) -> Result<MatchResult> {
+/// As [`match_prepared`].
+pub async fn match_prepared_async(
+    src: &PreparedShape,
+    tgt: &PreparedShape,
+    options: &MatchOptions,
+    engine: &mut FlowEngine,
+    progress: &Progress<'_>,
+) -> Result<MatchResult> {
     options.check()?;
-    check_device(options)?;
+    let notices_before = engine.notices().len();
+    let solves_before = engine.solves();
     let (source, target) = (&src.mesh, &tgt.mesh);
     let mut timer = StageTimer::start();
     let mut stage_seconds = vec![
@@ -489,7 +587,7 @@ pub fn match_prepared(src: &PreparedShape, tgt: &PreparedShape, options: &MatchO
         let mut r = optical_flow::Registrar::new(rot, &source.faces, &src.channels, &tgt.sphere, &target.faces, &tgt.channels, &reg_opts)?;
         let sub = progress_scaled(progress, ci as f64 / candidates.len() as f64 * coarse as f64 / nlev as f64, coarse as f64 / nlev as f64 / candidates.len() as f64);
         for _ in 0..coarse {
-            r.run_level(&Progress::new(&sub))?;
+            run_level(&mut r, engine, &Progress::new(&sub)).await?;
         }
         regs.push(r);
     }
@@ -501,7 +599,9 @@ pub fn match_prepared(src: &PreparedShape, tgt: &PreparedShape, options: &MatchO
     let mut best = regs.swap_remove(chosen);
     let rest = 1.0 - coarse as f64 / nlev as f64;
     let sub = progress_scaled(progress, 1.0 - rest, rest);
-    best.run_all(&Progress::new(&sub))?;
+    while !best.is_done() {
+        run_level(&mut best, engine, &Progress::new(&sub)).await?;
+    }
     let mut reports: Vec<CandidateReport> = Vec::with_capacity(candidates.len());
     let mut others = regs.into_iter();
     for (ci, cand) in candidates.iter().enumerate() {
@@ -522,6 +622,10 @@ pub fn match_prepared(src: &PreparedShape, tgt: &PreparedShape, options: &MatchO
     }
     let reg = best.finish();
     timer.mark("registration");
+    let (gpu_solves, cpu_solves) = {
+        let now = engine.solves();
+        (now.0 - solves_before.0, now.1 - solves_before.1)
+    };
 
     progress.report("maps", 0.0)?;
     let tgt_locator = MeshLocator::try_new(&reg.tgt_positions, &target.faces)?;
@@ -542,7 +646,10 @@ pub fn match_prepared(src: &PreparedShape, tgt: &PreparedShape, options: &MatchO
         rotation: rows(candidates[chosen].rotation),
         candidates: reports,
         bijectivity: bijectivity(source, &forward_vertices, &backward_vertices, target.vertex_count()),
-        flow_device: "cpu".into(),
+        flow_device: if gpu_solves > 0 && cpu_solves == 0 { "gpu" } else { "cpu" }.into(),
+        flow_adapter: engine.adapter_name().map(str::to_string),
+        flow_notices: engine.notices()[notices_before..].to_vec(),
+        flow_solves: (gpu_solves, cpu_solves),
     };
     Ok(MatchResult {
         forward,
@@ -555,4 +662,215 @@ pub fn match_prepared(src: &PreparedShape, tgt: &PreparedShape, options: &MatchO
         target_sphere_initial: tgt.sphere.clone(),
         report,
     })
+}
+
+/// The flow solver of one or more runs: the CPU kernel ([`FlowProblem::solve_cpu`]) or a GPU context
+/// (feature `gpu`: `optical_flow::gpu::solve_flow_gpu`), chosen once from a [`FlowDevice`], with the
+/// fallback rules of [`FlowDevice::Auto`] and [`FlowDevice::Gpu`]. The GPU context (device, queue, compiled
+/// pipelines) is created once per engine, not per solve.
+///
+/// Counters ([`Self::solves`]) and notices ([`Self::notices`]) accumulate over the engine's life; each
+/// [`MatchReport`] carries its own run's share.
+#[derive(Debug)]
+pub struct FlowEngine {
+    requested: FlowDevice,
+    #[cfg(feature = "gpu")]
+    gpu: Option<optical_flow::gpu::GpuContext>,
+    adapter: Option<String>,
+    notices: Vec<String>,
+    gpu_solves: usize,
+    cpu_solves: usize,
+}
+
+/// The message of a [`Error::Gpu`] without its "GPU error: " prefix (other errors as displayed).
+#[cfg(feature = "gpu")]
+fn gpu_message(e: &Error) -> String {
+    match e {
+        Error::Gpu(m) => m.clone(),
+        other => other.to_string(),
+    }
+}
+
+impl FlowEngine {
+    /// The CPU kernel, no GPU looked for.
+    pub fn cpu() -> Self {
+        Self::cpu_for(FlowDevice::Cpu)
+    }
+
+    fn cpu_for(requested: FlowDevice) -> Self {
+        Self {
+            requested,
+            #[cfg(feature = "gpu")]
+            gpu: None,
+            adapter: None,
+            notices: Vec::new(),
+            gpu_solves: 0,
+            cpu_solves: 0,
+        }
+    }
+
+    /// Chooses the device synchronously. `Cpu`: the CPU kernel. `Auto`: a GPU context when an adapter
+    /// exists and is not a software one, else the CPU with a notice saying why. `Gpu`: a context on any
+    /// adapter. Natively the context is created here (`GpuContext::new_blocking`); on wasm32, where WebGPU
+    /// can only be awaited, `Auto` gives the CPU (with a notice) and `Gpu` an error: use [`Self::new`].
+    ///
+    /// # Errors
+    /// [`Error::Gpu`] for `Gpu` when no usable adapter exists (or the build has no `gpu` feature, or on
+    /// wasm32).
+    pub fn new_blocking(device: FlowDevice) -> Result<Self> {
+        if device == FlowDevice::Cpu {
+            return Ok(Self::cpu());
+        }
+        #[cfg(all(feature = "gpu", not(target_arch = "wasm32")))]
+        {
+            Self::from_context(device, optical_flow::gpu::GpuContext::new_blocking())
+        }
+        #[cfg(all(feature = "gpu", target_arch = "wasm32"))]
+        {
+            Self::unavailable(device, "WebGPU can only be awaited: the synchronous entry runs the flow on the CPU (use the async entry)")
+        }
+        #[cfg(not(feature = "gpu"))]
+        {
+            Self::unavailable(device, "this build has no GPU flow path (cargo feature `gpu` off)")
+        }
+    }
+
+    /// [`Self::new_blocking`] for callers that can await: on wasm32 it requests a WebGPU adapter and device
+    /// (the browser's promises); natively it is the same as [`Self::new_blocking`].
+    ///
+    /// # Errors
+    /// As [`Self::new_blocking`].
+    pub async fn new(device: FlowDevice) -> Result<Self> {
+        #[cfg(all(feature = "gpu", target_arch = "wasm32"))]
+        if device != FlowDevice::Cpu {
+            return Self::from_context(device, optical_flow::gpu::GpuContext::new().await);
+        }
+        Self::new_blocking(device)
+    }
+
+    #[cfg(any(not(feature = "gpu"), target_arch = "wasm32"))]
+    fn unavailable(device: FlowDevice, why: &str) -> Result<Self> {
+        if device == FlowDevice::Gpu {
+            return Err(Error::Gpu(format!("flow: gpu: {why}")));
+        }
+        let mut e = Self::cpu_for(device);
+        e.notices.push(format!("flow on the CPU: {why}"));
+        Ok(e)
+    }
+
+    #[cfg(feature = "gpu")]
+    fn from_context(device: FlowDevice, ctx: Result<optical_flow::gpu::GpuContext>) -> Result<Self> {
+        match ctx {
+            Ok(ctx) if device == FlowDevice::Auto && ctx.is_cpu_adapter() => {
+                let mut e = Self::cpu_for(device);
+                e.notices.push(format!(
+                    "flow on the CPU: GPU adapter '{}' is a software renderer, slower than the CPU kernel (flow: gpu forces it)",
+                    ctx.adapter_name()
+                ));
+                e.adapter = Some(ctx.adapter_name().to_string());
+                Ok(e)
+            }
+            Ok(ctx) => Ok(Self::with_context(ctx, device)),
+            Err(err) if device == FlowDevice::Gpu => Err(Error::Gpu(format!("flow: gpu: {}", gpu_message(&err)))),
+            Err(err) => {
+                let mut e = Self::cpu_for(device);
+                e.notices.push(format!("flow on the CPU: no usable GPU adapter ({})", gpu_message(&err)));
+                Ok(e)
+            }
+        }
+    }
+
+    /// An engine on a given GPU context (tests inject devices with chosen limits or poll timeouts this way).
+    /// `requested` sets the failure rule: [`FlowDevice::Gpu`] turns a GPU failure into an error, anything
+    /// else falls back to the CPU kernel with a notice.
+    #[cfg(feature = "gpu")]
+    pub fn with_context(ctx: optical_flow::gpu::GpuContext, requested: FlowDevice) -> Self {
+        let mut e = Self::cpu_for(requested);
+        e.adapter = Some(ctx.adapter_name().to_string());
+        e.gpu = Some(ctx);
+        e
+    }
+
+    /// The device this engine was made for (its failure rule).
+    pub fn requested(&self) -> FlowDevice {
+        self.requested
+    }
+
+    /// "gpu" while the next solve goes to the GPU, else "cpu".
+    pub fn device(&self) -> &'static str {
+        #[cfg(feature = "gpu")]
+        if self.gpu.is_some() {
+            return "gpu";
+        }
+        "cpu"
+    }
+
+    /// The GPU adapter's name when one was found (used or not).
+    pub fn adapter_name(&self) -> Option<&str> {
+        self.adapter.as_deref()
+    }
+
+    /// The notices so far (why the CPU was chosen, a GPU failure and the fallback), one line each.
+    pub fn notices(&self) -> &[String] {
+        &self.notices
+    }
+
+    /// Solves run so far: (on the GPU, on the CPU).
+    pub fn solves(&self) -> (usize, usize) {
+        (self.gpu_solves, self.cpu_solves)
+    }
+
+    /// Solves one flow problem (the result is faces x 2 x height x width, pixels, as
+    /// [`FlowProblem::solve_cpu`]). On the GPU when the engine has a context; when the GPU fails (any
+    /// error, or a result of the wrong length or with non-finite values), the context is dropped and this
+    /// and every later solve run on the CPU, with a notice, unless the engine was made for
+    /// [`FlowDevice::Gpu`]. Natively the GPU solve blocks (bounded by the context's poll timeout), so the
+    /// future is always ready; on wasm32 it awaits the browser.
+    ///
+    /// # Errors
+    /// [`Error::Gpu`] when the GPU fails and the engine was made for [`FlowDevice::Gpu`].
+    pub async fn solve(&mut self, problem: &FlowProblem) -> Result<Vec<f32>> {
+        #[cfg(feature = "gpu")]
+        {
+            let attempt = match &self.gpu {
+                Some(ctx) => Some(Self::solve_gpu(ctx, problem).await),
+                None => None,
+            };
+            match attempt {
+                Some(Ok(flow)) => {
+                    self.gpu_solves += 1;
+                    return Ok(flow);
+                }
+                Some(Err(err)) => {
+                    let msg = gpu_message(&err);
+                    if self.requested == FlowDevice::Gpu {
+                        return Err(Error::Gpu(format!("{msg} (flow: gpu; flow: auto would finish the run on the CPU)")));
+                    }
+                    self.gpu = None;
+                    self.notices.push(format!(
+                        "the GPU flow failed after {} solves ({msg}); the run finishes on the CPU kernel from the same state",
+                        self.gpu_solves
+                    ));
+                }
+                None => {}
+            }
+        }
+        self.cpu_solves += 1;
+        Ok(problem.solve_cpu())
+    }
+
+    #[cfg(feature = "gpu")]
+    async fn solve_gpu(ctx: &optical_flow::gpu::GpuContext, p: &FlowProblem) -> Result<Vec<f32>> {
+        #[cfg(not(target_arch = "wasm32"))]
+        let flow = optical_flow::gpu::solve_flow_gpu_blocking(ctx, &p.img0, &p.img1, &p.weights, &p.settings)?;
+        #[cfg(target_arch = "wasm32")]
+        let flow = optical_flow::gpu::solve_flow_gpu(ctx, &p.img0, &p.img1, &p.weights, &p.settings).await?;
+        if flow.len() != p.flow_len() {
+            return Err(Error::Gpu(format!("the GPU returned {} flow values, expected {}", flow.len(), p.flow_len())));
+        }
+        if let Some(i) = flow.iter().position(|v| !v.is_finite()) {
+            return Err(Error::Gpu(format!("the GPU returned a non-finite flow value (index {i})")));
+        }
+        Ok(flow)
+    }
 }

@@ -265,17 +265,8 @@ fn progress_callback(on_progress: &js_sys::Function) -> impl Fn(&str, f64) -> bo
     }
 }
 
-/// Matches `src` to `tgt` (synchronous: run it in a Web Worker). `options_json`: `MatchOptions` keys (`{}` for
-/// defaults). `on_progress(stage, fraction)` returning `false` cancels (the call then throws "cancelled").
-#[wasm_bindgen(js_name = matchMeshes)]
-pub fn match_meshes(src: &Mesh, tgt: &Mesh, options_json: &str, on_progress: &js_sys::Function) -> Result<Correspondence, JsError> {
-    let mut options = MatchOptions::from_json(options_json).map_err(js_err)?;
-    if options.flow == pipeline::FlowDevice::Auto {
-        options.flow = pipeline::FlowDevice::Cpu;
-    }
-    let cb = progress_callback(on_progress);
-    let r = pipeline::run(&src.mesh, &tgt.mesh, &options, &Progress::new(&cb)).map_err(js_err)?;
-    Ok(Correspondence {
+fn correspondence(r: pipeline::MatchResult) -> Correspondence {
+    Correspondence {
         report: serde_json::to_string(&r.report).unwrap_or_else(|_| "{}".into()),
         forward: r.forward,
         forward_vertices: r.forward_vertices,
@@ -283,6 +274,55 @@ pub fn match_meshes(src: &Mesh, tgt: &Mesh, options_json: &str, on_progress: &js
         backward_vertices: r.backward_vertices,
         source_sphere: r.source_sphere_initial,
         target_sphere: r.target_sphere_initial,
+    }
+}
+
+/// Matches `src` to `tgt` (synchronous: run it in a Web Worker) with the flow on the CPU: `flow: auto` runs
+/// on the CPU here (the report's `flow_notices` says so) and `flow: gpu` is refused (use
+/// `matchMeshesAsync`). `options_json`: `MatchOptions` keys (`{}` for defaults). `on_progress(stage,
+/// fraction)` returning `false` cancels (the call then throws "cancelled").
+#[wasm_bindgen(js_name = matchMeshes)]
+pub fn match_meshes(src: &Mesh, tgt: &Mesh, options_json: &str, on_progress: &js_sys::Function) -> Result<Correspondence, JsError> {
+    let options = MatchOptions::from_json(options_json).map_err(js_err)?;
+    let cb = progress_callback(on_progress);
+    let r = pipeline::run(&src.mesh, &tgt.mesh, &options, &Progress::new(&cb)).map_err(js_err)?;
+    Ok(correspondence(r))
+}
+
+/// Whether a WebGPU adapter and device can be had here (`navigator.gpu` present and an adapter granted,
+/// software adapters such as SwiftShader included). Resolves to `false`, never rejects.
+#[wasm_bindgen(js_name = gpuAvailable)]
+pub async fn gpu_available() -> bool {
+    #[cfg(feature = "gpu")]
+    {
+        crate::optical_flow::gpu::GpuContext::new().await.is_ok()
+    }
+    #[cfg(not(feature = "gpu"))]
+    {
+        false
+    }
+}
+
+/// Matches `src` to `tgt` like `matchMeshes`, with the flow on WebGPU as `options.flow` says: `auto` (the
+/// default) a hardware adapter, else the CPU (the report's `flow_notices` says why); `gpu` any adapter
+/// (SwiftShader included), rejecting when there is none or the GPU fails; `cpu` the CPU kernel. Under
+/// `auto` a GPU failure mid-run finishes the run on the CPU from the same state, with a notice. The
+/// report's `flow_device` says where the flow ran. Returns a `Promise<Correspondence>`; `on_progress(stage,
+/// fraction)` returning `false` cancels (the promise then rejects with "cancelled"). The meshes are copied
+/// when the call starts, so they may be freed or replaced while it runs.
+#[wasm_bindgen(js_name = matchMeshesAsync)]
+pub fn match_meshes_async(src: &Mesh, tgt: &Mesh, options_json: &str, on_progress: &js_sys::Function) -> js_sys::Promise {
+    let (source, target) = (src.mesh.clone(), tgt.mesh.clone());
+    let options = MatchOptions::from_json(options_json);
+    let on_progress = on_progress.clone();
+    wasm_bindgen_futures::future_to_promise(async move {
+        let options = options.map_err(|e| JsValue::from(js_err(e)))?;
+        let cb = progress_callback(&on_progress);
+        let progress = Progress::new(&cb);
+        match pipeline::run_async(&source, &target, &options, &progress).await {
+            Ok(r) => Ok(JsValue::from(correspondence(r))),
+            Err(e) => Err(JsValue::from(js_err(e))),
+        }
     })
 }
 

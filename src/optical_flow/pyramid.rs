@@ -159,3 +159,32 @@ pub fn solve_flow(img0: &ImageStack, img1: &ImageStack, weights: &[f32], setting
     }
     flow
 }
+
+/// The inputs of one flow solve of a registration: the source and target stacks sampled on the level's grid
+/// (same shape), one weight per channel, and the solve settings. Made by
+/// [`super::Registrar::next_problem`]; solved by [`FlowProblem::solve_cpu`] (this module's
+/// [`solve_flow`]) or by the GPU twin `optical_flow::gpu::solve_flow_gpu` (feature `gpu`); the flow goes
+/// back through [`super::Registrar::apply_flow`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct FlowProblem {
+    /// Image 0: the source mesh sampled on the grid (faces x channels x height x width).
+    pub img0: ImageStack,
+    /// Image 1: the target mesh sampled on the same grid.
+    pub img1: ImageStack,
+    /// One non-negative weight per channel (`img0.channels` values).
+    pub weights: Vec<f32>,
+    /// The solve settings of the level.
+    pub settings: SolveSettings,
+}
+
+impl FlowProblem {
+    /// The flow on the CPU: [`solve_flow`] (faces x 2 x height x width, pixels).
+    pub fn solve_cpu(&self) -> Vec<f32> {
+        solve_flow(&self.img0, &self.img1, &self.weights, &self.settings)
+    }
+
+    /// Number of `f32` values of the flow this problem's solve returns (`faces * 2 * height * width`).
+    pub fn flow_len(&self) -> usize {
+        2 * self.img0.faces as usize * self.img0.width as usize * self.img0.height as usize
+    }
+}

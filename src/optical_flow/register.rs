@@ -4,7 +4,7 @@
 use super::cpu::bilinear;
 use super::cube_map::{CubeMap, CubeProjection};
 use super::equirect::Equirect;
-use super::pyramid::{solve_flow, ImageStack, SolveSettings};
+use super::pyramid::{FlowProblem, ImageStack, SolveSettings};
 use super::sampler::MeshSampler;
 use crate::math::{triple, Real, Vec3};
 pub use crate::sphere::count_inverted;
@@ -365,6 +365,10 @@ fn residual(src_pos: &[Vec3], src_vals: &[Vec<f64>], tgt: &MeshSampler, offset: 
 /// A registration in progress, run level by level (so that a caller can register several starting
 /// rotations at the coarse levels, compare them and finish only the best one). [`register`] is
 /// `Registrar::new` + [`Registrar::run_level`] for every level + [`Registrar::finish`].
+///
+/// Each solve is split in two so that any flow backend (the CPU kernel, the GPU twin, awaited or not) can
+/// run between: [`Registrar::next_problem`] samples both meshes into the grid, [`Registrar::apply_flow`]
+/// advects them by the solved flow.
 #[derive(Debug, Clone)]
 pub struct Registrar<'a> {
     src_faces: &'a [[usize; 3]],
@@ -377,6 +381,8 @@ pub struct Registrar<'a> {
     src_pos: Vec<Vec3>,
     tgt_pos: Vec<Vec3>,
     next_level: usize,
+    /// Solves of `next_level` already applied.
+    next_solve: usize,
     limited: usize,
     initial_residual: f64,
     level_residuals: Vec<f64>,
@@ -433,6 +439,7 @@ impl<'a> Registrar<'a> {
             src_pos,
             tgt_pos,
             next_level: 0,
+            next_solve: 0,
             limited: 0,
             initial_residual: 0.0,
             level_residuals: Vec::new(),
@@ -477,18 +484,9 @@ impl<'a> Registrar<'a> {
             + residual(&self.tgt_pos, self.tgt_channels, &src, &self.offset, &self.scale))
     }
 
-    /// Runs the next level (all its solves) and returns the residual after it. Progress: stage
-    /// `"optical_flow"`, fraction = solves done / all solves of all levels. Does nothing (returns the
-    /// current residual) when every level has run.
-    ///
-    /// # Errors
-    /// [`Error::Cancelled`] when `progress` cancels.
-    pub fn run_level(&mut self, progress: &Progress) -> Result<f64> {
-        let li = self.next_level;
+    /// The grid, channel weights and solve settings of level `li`.
+    fn level_setup(&self, li: usize) -> (Grid, Vec<f32>, SolveSettings) {
         let opts = &self.opts;
-        if li >= opts.levels.len() {
-            return Ok(self.level_residuals.last().copied().unwrap_or(self.initial_residual));
-        }
         let n = opts.levels[li];
         let nk = self.src_channels.len();
         let grid = match opts.grid {
@@ -509,26 +507,104 @@ impl<'a> Registrar<'a> {
             pyramid_levels: opts.pyramid_levels,
             warp_split: if opts.symmetric { 0.5 } else { 0.0 },
         };
-        let solves = opts.solves_per_level;
-        let total = (opts.levels.len() * solves).max(1);
-        for si in 0..solves {
-            progress.report("optical_flow", (li * solves + si) as f64 / total as f64)?;
-            let img_s = sample_grid(&grid, &MeshSampler::new(&self.src_pos, self.src_faces, self.src_channels, &self.offset, &self.scale));
-            let img_t = sample_grid(&grid, &MeshSampler::new(&self.tgt_pos, self.tgt_faces, self.tgt_channels, &self.offset, &self.scale));
-            let flow = solve_flow(&img_s, &img_t, &weights, &settings);
-            let share = if opts.symmetric { 0.5 } else { 1.0 };
-            let mut ds = displacements(&grid, &flow, &self.src_pos, opts.blend, share);
-            self.limited += advect(&mut self.src_pos, self.src_faces, &mut ds, opts.max_step);
-            if opts.symmetric {
-                let mut dt = displacements(&grid, &flow, &self.tgt_pos, opts.blend, -share);
-                self.limited += advect(&mut self.tgt_pos, self.tgt_faces, &mut dt, opts.max_step);
-            }
+        (grid, weights, settings)
+    }
+
+    /// Number of flow solves of all levels together (`levels x solves_per_level`, at least 1).
+    fn total_solves(&self) -> usize {
+        (self.opts.levels.len() * self.opts.solves_per_level).max(1)
+    }
+
+    /// Whether every level has run.
+    pub fn is_done(&self) -> bool {
+        self.next_level >= self.opts.levels.len()
+    }
+
+    /// The next flow solve's inputs: both meshes sampled at their current positions on the current level's
+    /// grid, the level's channel weights and solve settings; `None` when every level has run. Solve it with
+    /// any flow backend ([`FlowProblem::solve_cpu`], or the GPU twin `optical_flow::gpu::solve_flow_gpu`)
+    /// and hand the flow to [`Self::apply_flow`]. Calling it again before `apply_flow` gives the same
+    /// problem. Progress: stage `"optical_flow"`, fraction = solves done / all solves of all levels. (With
+    /// `solves_per_level` 0 the remaining levels complete here without a solve.)
+    ///
+    /// # Errors
+    /// [`Error::Cancelled`] when `progress` cancels.
+    pub fn next_problem(&mut self, progress: &Progress) -> Result<Option<FlowProblem>> {
+        // With no solves per level, the levels complete without moving anything.
+        while self.opts.solves_per_level == 0 && !self.is_done() {
+            self.next_level += 1;
+            let r = self.residual();
+            self.level_residuals.push(r);
         }
+        if self.is_done() {
+            return Ok(None);
+        }
+        let li = self.next_level;
+        let solves = self.opts.solves_per_level;
+        progress.report("optical_flow", (li * solves + self.next_solve) as f64 / self.total_solves() as f64)?;
+        let (grid, weights, settings) = self.level_setup(li);
+        let img0 = sample_grid(&grid, &MeshSampler::new(&self.src_pos, self.src_faces, self.src_channels, &self.offset, &self.scale));
+        let img1 = sample_grid(&grid, &MeshSampler::new(&self.tgt_pos, self.tgt_faces, self.tgt_channels, &self.offset, &self.scale));
+        Ok(Some(FlowProblem { img0, img1, weights, settings }))
+    }
+
+    /// Applies the flow of the problem [`Self::next_problem`] gave (faces x 2 x height x width, pixels):
+    /// each vertex moves by the flow at its direction (symmetric: source +V/2, target -V/2), with the step
+    /// clamp and the fold guard. When this was the level's last solve, the level is complete: returns
+    /// `Some(residual after the level)` (and reports its progress), else `None`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidOption`] (`flow`) when every level has already run or `flow` has the wrong length;
+    /// [`Error::Cancelled`] when `progress` cancels at the end of a level.
+    pub fn apply_flow(&mut self, flow: &[f32], progress: &Progress) -> Result<Option<f64>> {
+        if self.is_done() {
+            return Err(Error::InvalidOption { name: "flow", message: "every level of the registration has already run".into() });
+        }
+        let li = self.next_level;
+        let (grid, _, _) = self.level_setup(li);
+        let (w, h, faces) = grid.dims();
+        if flow.len() != 2 * w * h * faces {
+            return Err(Error::InvalidOption {
+                name: "flow",
+                message: format!("has {} values, level {li} ({faces} faces of {w} x {h}) needs {}", flow.len(), 2 * w * h * faces),
+            });
+        }
+        let opts = &self.opts;
+        let share = if opts.symmetric { 0.5 } else { 1.0 };
+        let mut ds = displacements(&grid, flow, &self.src_pos, opts.blend, share);
+        self.limited += advect(&mut self.src_pos, self.src_faces, &mut ds, opts.max_step);
+        if opts.symmetric {
+            let mut dt = displacements(&grid, flow, &self.tgt_pos, opts.blend, -share);
+            self.limited += advect(&mut self.tgt_pos, self.tgt_faces, &mut dt, opts.max_step);
+        }
+        self.next_solve += 1;
+        if self.next_solve < opts.solves_per_level {
+            return Ok(None);
+        }
+        self.next_solve = 0;
         self.next_level += 1;
-        progress.report("optical_flow", (self.next_level * solves) as f64 / total as f64)?;
+        progress.report("optical_flow", (self.next_level * opts.solves_per_level) as f64 / self.total_solves() as f64)?;
         let r = self.residual();
         self.level_residuals.push(r);
-        Ok(r)
+        Ok(Some(r))
+    }
+
+    /// Runs the next level (all its solves) with the CPU kernel and returns the residual after it:
+    /// [`Self::next_problem`], [`FlowProblem::solve_cpu`], [`Self::apply_flow`] until the level is complete.
+    /// Progress: stage `"optical_flow"`, fraction = solves done / all solves of all levels. Does nothing
+    /// (returns the current residual) when every level has run.
+    ///
+    /// # Errors
+    /// [`Error::Cancelled`] when `progress` cancels.
+    pub fn run_level(&mut self, progress: &Progress) -> Result<f64> {
+        let level = self.next_level;
+        while self.next_level == level {
+            let Some(problem) = self.next_problem(progress)? else { break };
+            if let Some(r) = self.apply_flow(&problem.solve_cpu(), progress)? {
+                return Ok(r);
+            }
+        }
+        Ok(self.level_residuals.last().copied().unwrap_or(self.initial_residual))
     }
 
     /// Runs every remaining level.

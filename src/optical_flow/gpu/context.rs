@@ -71,7 +71,13 @@ impl GpuContext {
         #[cfg(not(target_arch = "wasm32"))]
         let desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
         #[cfg(target_arch = "wasm32")]
-        let desc = wgpu::InstanceDescriptor::new_without_display_handle();
+        let desc = {
+            // wgpu's WebGPU backend panics outside a window or dedicated worker: look first.
+            if !browser_has_webgpu() {
+                return Err(Error::Gpu("no WebGPU here (navigator.gpu is missing: browser without WebGPU, or not a window / dedicated worker)".into()));
+            }
+            wgpu::InstanceDescriptor::new_without_display_handle()
+        };
         let instance = wgpu::Instance::new(desc);
         let mut options = wgpu::RequestAdapterOptions {
             power_preference: wgpu::PowerPreference::HighPerformance,
@@ -317,6 +323,22 @@ impl GpuContext {
         self.check_alive()?;
         Ok(out)
     }
+}
+
+/// Whether this global scope has the `Window` or `WorkerGlobalScope` constructor (wgpu's own test before it
+/// reads `navigator.gpu`) and a `navigator.gpu` object.
+#[cfg(target_arch = "wasm32")]
+fn browser_has_webgpu() -> bool {
+    let global = js_sys::global();
+    let defined = |name: &str| js_sys::Reflect::get(&global, &name.into()).is_ok_and(|v| !v.is_undefined() && !v.is_null());
+    if !(defined("Window") || defined("WorkerGlobalScope")) {
+        return false;
+    }
+    js_sys::Reflect::get(&global, &"navigator".into())
+        .ok()
+        .filter(|n| n.is_object())
+        .and_then(|n| js_sys::Reflect::get(&n, &"gpu".into()).ok())
+        .is_some_and(|g| g.is_object())
 }
 
 /// Out-of-memory, validation and internal error scopes pushed together and popped in reverse order.
