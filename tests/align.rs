@@ -377,3 +377,44 @@ fn axis_angle_and_serialisation() {
     assert!((v["rotation"][0][1].as_f64().unwrap() + 0.5f64.sin()).abs() < 1e-15, "row-major: R[0][1] = -sin");
     assert_eq!(v["correlation"].as_f64().unwrap(), 0.75);
 }
+
+/// `cubecorr align M R(M)` on a generated shape, end to end as the CLI does it: the rotated mesh is mapped to the
+/// sphere again ([`cubecorr::sphere::sphere_map`], default options) and given its own HKS
+/// ([`cubecorr::pipeline::hks_channels`], the 3 coarsest default times), so this checks that sphere map, HKS
+/// and alignment together are rotation-equivariant. Shape: the bumpy icosphere of level 3 (642 vertices, five
+/// random bumps, no symmetry); k = 100 eigenpairs and B = 32 to keep the debug test short (the bench runs the
+/// defaults on real data). Bound: best candidate within 1 deg of R for 20 seeded random rotations.
+///
+/// Regression: the coarse log-HKS of this nearly round shape is almost symmetric, so the correlation peak is a
+/// ridge; before the refinement shortened over-long Newton steps instead of dropping them (src/align/refine.rs),
+/// trial 9 stopped 2.06 deg from R (grid point 6.1 deg away, B = 32).
+#[test]
+fn cli_path_recovers_rotations_of_a_generated_mesh() {
+    use cubecorr::hks::{HksOptions, HksSolver};
+    let (shape, _, faces, _) = bumpy_sphere(3, 5);
+    let mesh = cubecorr::TriMesh { positions: shape, faces };
+    let ho = HksOptions { k: 100, ..Default::default() };
+    let prepare = |m: &cubecorr::TriMesh| {
+        let sphere = cubecorr::sphere::sphere_map(m, &Default::default(), &Progress::none()).unwrap().positions;
+        let solver = HksSolver::new(m, &ho, &Progress::none()).unwrap();
+        let mut ch = cubecorr::pipeline::hks_channels(&solver, &ho.times);
+        ch.truncate(3);
+        (sphere, ch)
+    };
+    let (s0, c0) = prepare(&mesh);
+    let opts = AlignOptions { bandwidth: 32, ..Default::default() };
+    let mut rng = Rng(2024);
+    let mut worst: f64 = 0.0;
+    for trial in 0..20 {
+        let r = rng.rotation();
+        let rotated = cubecorr::TriMesh { positions: mesh.positions.iter().map(|p| r * *p).collect(), faces: mesh.faces.clone() };
+        let (s1, c1) = prepare(&rotated);
+        let a: Vec<&[f64]> = c0.iter().map(|v| v.as_slice()).collect();
+        let b: Vec<&[f64]> = c1.iter().map(|v| v.as_slice()).collect();
+        let cands = rotation_candidates_multi(&s0, &mesh.faces, &a, &s1, &rotated.faces, &b, &opts, &Progress::none()).unwrap();
+        let err = rotation_angle_between(cands[0].rotation, r).to_degrees();
+        assert!(err < 1.0, "trial {trial}: best candidate {err} deg from R (correlation {})", cands[0].correlation);
+        worst = worst.max(err);
+    }
+    println!("sphere map + HKS + align (B = 32), 20 random rotations of a 642-vertex mesh: worst error {worst:.4} deg");
+}

@@ -4,8 +4,9 @@
 //! Parametrisation: `R(w) = exp([w]_x) R0` with a rotation vector `w` (radians). Each iteration evaluates the
 //! correlation on the 19-point stencil `{0, +-h e_i, +-h e_i +-h e_j}`, fits the quadratic model by central
 //! differences (gradient and full Hessian), and takes the Newton step when the Hessian is negative definite and
-//! the step is at most `2h`; otherwise it moves to the best stencil point. The step `h` shrinks by 4 after a
-//! successful Newton step and by 2 when nothing improves; it stops below `h_min`.
+//! the step improves on every stencil point, shortened to length `2h` (the trust radius) when it is longer;
+//! otherwise it moves to the best stencil point. The step `h` shrinks by 4 after a successful unshortened
+//! Newton step, stays after a shortened one and halves when nothing improves; it stops below `h_min`.
 
 use glam::DQuat;
 
@@ -74,9 +75,19 @@ impl Refiner {
             let hm = Mat3::from_cols_array_2d(&hess); // symmetric, so row/column order does not matter
             let negdef = hess[0][0] < 0.0 && (hess[0][0] * hess[1][1] - hess[0][1] * hess[1][0]) > 0.0 && hm.determinant() < 0.0;
             let mut newton_ok = false;
+            let mut clipped = false;
             if negdef {
-                let step = -(hm.inverse() * Vec3::from_array(grad));
-                if step.is_finite() && step.length() <= 2.0 * h {
+                let mut step = -(hm.inverse() * Vec3::from_array(grad));
+                // Trust radius 2h: a longer Newton step is shortened along its direction, not dropped. On a
+                // ridge (strongly anisotropic peak, e.g. a nearly symmetric signal) the Newton direction runs
+                // along the ridge while the axis-aligned stencil points barely improve; dropping the step
+                // made the search crawl and stop degrees short of the maximum.
+                let len = step.length();
+                if len > 2.0 * h {
+                    step *= 2.0 * h / len;
+                    clipped = true;
+                }
+                if step.is_finite() {
                     let rn = perturb(r, step);
                     let cn = self.eval(rn);
                     if cn >= best.0 {
@@ -88,7 +99,7 @@ impl Refiner {
             if best.0 > c {
                 r = perturb(r, best.1);
                 c = best.0;
-                if newton_ok {
+                if newton_ok && !clipped {
                     h *= 0.25;
                 }
             } else {
