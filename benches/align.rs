@@ -3,9 +3,11 @@
 //! 1. MeshLocator build and query times on generated meshes (5k and 20k faces);
 //! 2. alignment at the default bandwidth B = 64 (time per stage and end to end), and the recovery error of 20
 //!    random seeded rotations of a generated bumpy sphere with a smooth non-symmetric signal;
-//! 3. real data (skipped with a message when absent): Sumner cat-01 (sphere map + HKS at t = 1 from the other
-//!    stages) aligned to a randomly rotated copy of itself, and to cat-02..cat-04 against the least-squares
-//!    rotation of corresponding spherical vertices.
+//! 3. real data (skipped with a message when absent), processed as `cubecorr align` does (sphere map, HKS log
+//!    channels of the 3 coarsest default times, B = 64): 20 seeded random rotations R of Sumner cat-01 and of
+//!    TOSCA-5k horse0, aligning M to R(M) (R(M) re-mapped to the sphere), error of the best candidate against
+//!    R; then the candidates of cat-01 -> cat-05 and lion-01 -> lion-05 against the least-squares rotation of
+//!    corresponding sphere vertices.
 
 use std::f64::consts::PI;
 use std::time::Instant;
@@ -211,85 +213,164 @@ fn kabsch(a: &[Vec3], b: &[Vec3]) -> Mat3 {
     Mat3::from_quat(glam::DQuat::from_xyzw(q[1], q[2], q[3], q[0]).normalize())
 }
 
-fn bench_real_data() {
-    println!("== real data: Sumner cat (sphere map + HKS t = 1 from cubecorr::sphere and cubecorr::hks) ==");
-    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/sumner/");
-    let load = |name: &str| -> Option<cubecorr::TriMesh> {
-        let path = std::path::PathBuf::from(format!("{dir}{name}.obj"));
-        if !path.exists() {
-            return None;
-        }
-        match cubecorr::mesh::io::read_mesh_file(&path, &Default::default()) {
-            Ok(m) => Some(m.mesh),
-            Err(e) => {
-                println!("  cannot read {name}: {e}");
-                None
-            }
-        }
-    };
-    let Some(cat1) = load("cat-01") else {
-        println!("  skipped: {dir}cat-01.obj not found");
-        return;
-    };
-    // Coarse HKS times used for the rotation (METHOD.md: coarse times drive the rotation).
-    let times = [1.0, 0.5, 0.25, 0.125];
-    let prep = |m: &cubecorr::TriMesh| -> Option<(Vec<Vec3>, Vec<Vec<f64>>)> {
-        let t = Instant::now();
-        let sm = cubecorr::sphere::sphere_map(m, &Default::default(), &Progress::none());
-        let t_sm = t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        let h = cubecorr::hks::HksSolver::new(m, &Default::default(), &Progress::none()).map(|s| s.evaluate_many(&times));
-        let t_h = t.elapsed().as_secs_f64();
-        match (sm, h) {
-            (Ok(sm), Ok(h)) => {
-                println!("  prepared {} vertices: sphere map {t_sm:.1} s, HKS (200 eigenpairs) {t_h:.1} s", m.positions.len());
-                Some((sm.positions, h))
-            }
-            (a, b) => {
-                println!("  sphere map / HKS failed: {:?} / {:?}", a.err(), b.err());
-                None
-            }
-        }
-    };
-    let Some((s1, h1)) = prep(&cat1) else { return };
-    let opts = AlignOptions::default();
-    let mut rng = Rng(123);
-    let mut errs = Vec::new();
-    let mut t_total = 0.0;
-    for _ in 0..5 {
-        let r = rng.rotation();
-        let tgt: Vec<Vec3> = s1.iter().map(|p| r * *p).collect();
-        let t = Instant::now();
-        let c = rotation_candidates(&s1, &cat1.faces, &h1[0], &tgt, &cat1.faces, &h1[0], &opts, &Progress::none()).unwrap();
-        t_total += t.elapsed().as_secs_f64();
-        errs.push(rotation_angle_between(c[0].rotation, r).to_degrees());
+/// What `cubecorr align` computes for one mesh: its sphere (default [`cubecorr::sphere::SphereMapOptions`]) and
+/// the registration channels of the default HKS times ([`cubecorr::pipeline::hks_channels`]), of which the CLI
+/// uses the `CLI_CHANNELS` coarsest. Returns (sphere positions, channels, sphere-map seconds, HKS seconds).
+fn cli_prepare(m: &cubecorr::TriMesh) -> Result<(Vec<Vec3>, Vec<Vec<f64>>, f64, f64), String> {
+    let t = Instant::now();
+    let sm = cubecorr::sphere::sphere_map(m, &Default::default(), &Progress::none()).map_err(|e| format!("sphere map: {e}"))?;
+    let t_sm = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let ho = cubecorr::hks::HksOptions::default();
+    let solver = cubecorr::hks::HksSolver::new(m, &ho, &Progress::none()).map_err(|e| format!("HKS: {e}"))?;
+    let ch = cubecorr::pipeline::hks_channels(&solver, &ho.times);
+    let t_h = t.elapsed().as_secs_f64();
+    Ok((sm.positions, ch[..CLI_CHANNELS.min(ch.len())].to_vec(), t_sm, t_h))
+}
+
+/// `cubecorr align` default: the 3 coarsest HKS times (`--channels 3`).
+const CLI_CHANNELS: usize = 3;
+
+fn cli_align(s: &[Vec3], sf: &[[usize; 3]], sc: &[Vec<f64>], t: &[Vec3], tf: &[[usize; 3]], tc: &[Vec<f64>]) -> Vec<RotationCandidate> {
+    let a: Vec<&[f64]> = sc.iter().map(|v| v.as_slice()).collect();
+    let b: Vec<&[f64]> = tc.iter().map(|v| v.as_slice()).collect();
+    rotation_candidates_multi(s, sf, &a, t, tf, &b, &AlignOptions::default(), &Progress::none()).unwrap()
+}
+
+fn load_mesh(path: &str) -> Option<cubecorr::TriMesh> {
+    let p = std::path::Path::new(path);
+    if !p.exists() {
+        println!("  skipped: {path} not found");
+        return None;
     }
-    println!(
-        "  cat-01 vs rotated copy (HKS t = 1, 5 rotations, B = 64): best-candidate error max {:.4} deg, mean time {:.2} s",
-        errs.iter().copied().fold(0.0, f64::max),
-        t_total / 5.0
-    );
-    for other in ["cat-02", "cat-03", "cat-04", "cat-05"] {
-        let Some(m) = load(other) else { continue };
-        if m.positions.len() != cat1.positions.len() {
-            println!("  {other}: vertex count differs, skipped");
-            continue;
+    match cubecorr::mesh::io::read_mesh_file(p, &Default::default()) {
+        Ok(m) => Some(m.mesh),
+        Err(e) => {
+            println!("  cannot read {path}: {e}");
+            None
         }
-        let Some((s2, h2)) = prep(&m) else { continue };
-        // Reference: least-squares rotation taking cat-01's sphere vertices to the corresponding ones of the other.
-        let reference = kabsch(&s1, &s2);
-        let rms: f64 = (s1.iter().zip(&s2).map(|(a, b)| (reference * *a - *b).length_squared()).sum::<f64>() / s1.len() as f64).sqrt();
-        for (label, k) in [("HKS t=1", 1usize), ("HKS t=1,.5,.25,.125", times.len())] {
-            let src: Vec<&[f64]> = h1[..k].iter().map(|v| v.as_slice()).collect();
-            let tgt: Vec<&[f64]> = h2[..k].iter().map(|v| v.as_slice()).collect();
-            let c = rotation_candidates_multi(&s1, &cat1.faces, &src, &s2, &m.faces, &tgt, &opts, &Progress::none()).unwrap();
+    }
+}
+
+fn summary(v: &[f64]) -> (f64, f64, f64) {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    (s.iter().sum::<f64>() / s.len() as f64, s[s.len() / 2], s[s.len() - 1])
+}
+
+/// `cubecorr align M R(M)` for 20 seeded random rotations: R(M) is the mesh with rotated positions, mapped to
+/// the sphere and given its HKS anew, exactly as the CLI does. Also reported, to tell the stages apart: the
+/// alignment of M's sphere to the exactly rotated sphere R * sphere(M) (no re-mapping), and how far
+/// sphere(R(M)) is from R * sphere(M) (least-squares rotation angle and rms residual).
+fn bench_rotated_copies(label: &str, path: &str, seed: u64) {
+    println!("-- {label}: cubecorr align M R(M), 20 random rotations, B = 64, {CLI_CHANNELS} coarsest HKS channels --");
+    let Some(mesh) = load_mesh(path) else { return };
+    let (s0, c0, t_sm, t_h) = match cli_prepare(&mesh) {
+        Ok(p) => p,
+        Err(e) => {
+            println!("  {e}");
+            return;
+        }
+    };
+    println!("  {} vertices: sphere map {t_sm:.2} s, HKS (200 eigenpairs, 6 times) {t_h:.2} s", mesh.positions.len());
+    let mut rng = Rng(seed);
+    let (mut err_cli, mut err_exact, mut t_align, mut t_prep, mut sm_angle, mut sm_rms) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut worst_line = String::new();
+    for trial in 0..20 {
+        let r = rng.rotation();
+        let rotated = cubecorr::TriMesh { positions: mesh.positions.iter().map(|p| r * *p).collect(), faces: mesh.faces.clone() };
+        let t = Instant::now();
+        let (s1, c1, _, _) = match cli_prepare(&rotated) {
+            Ok(p) => p,
+            Err(e) => {
+                println!("  trial {trial}: {e}");
+                continue;
+            }
+        };
+        t_prep.push(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        let c = cli_align(&s0, &mesh.faces, &c0, &s1, &rotated.faces, &c1);
+        t_align.push(t.elapsed().as_secs_f64());
+        let e = rotation_angle_between(c[0].rotation, r).to_degrees();
+        // Sphere-map equivariance: least-squares rotation from sphere(M) to sphere(R(M)) against R.
+        let k = kabsch(&s0, &s1);
+        let rms = (s0.iter().zip(&s1).map(|(a, b)| (r * *a - *b).length_squared()).sum::<f64>() / s0.len() as f64).sqrt();
+        sm_angle.push(rotation_angle_between(k, r).to_degrees());
+        sm_rms.push(rms);
+        let exact: Vec<Vec3> = s0.iter().map(|p| r * *p).collect();
+        let ce = cli_align(&s0, &mesh.faces, &c0, &exact, &mesh.faces, &c0);
+        err_exact.push(rotation_angle_between(ce[0].rotation, r).to_degrees());
+        if err_cli.iter().all(|&w| e > w) {
             let list: Vec<String> = c
                 .iter()
-                .map(|q| format!("C {:.3} at {:.1} deg", q.correlation, rotation_angle_between(q.rotation, reference).to_degrees()))
+                .map(|q| format!("C {:.4} at {:.2} deg", q.correlation, rotation_angle_between(q.rotation, r).to_degrees()))
                 .collect();
-            println!("  cat-01 -> {other} [{label}]: {} candidates [{}] from the least-squares rotation (rms residual {rms:.3})", c.len(), list.join(", "));
+            worst_line = format!("trial {trial}: [{}]", list.join(", "));
         }
+        err_cli.push(e);
     }
+    if err_cli.is_empty() {
+        return;
+    }
+    let (em, emed, ex) = summary(&err_cli);
+    let (xm, _, xx) = summary(&err_exact);
+    let (am, _, ax) = summary(&t_align);
+    let (pm, _, _) = summary(&t_prep);
+    let (sam, _, sax) = summary(&sm_angle);
+    let (srm, _, srx) = summary(&sm_rms);
+    let under = err_cli.iter().filter(|&&e| e < 1.0).count();
+    println!(
+        "  best-candidate error vs R: max {ex:.4} deg, mean {em:.4} deg, median {emed:.4} deg; {under}/{} under 1 deg",
+        err_cli.len()
+    );
+    println!("  worst case candidates (correlation, angle to R): {worst_line}");
+    println!("  time per alignment (rotation_candidates_multi, B = 64): mean {am:.3} s, max {ax:.3} s; sphere map + HKS of R(M): mean {pm:.2} s");
+    println!("  sphere(R(M)) vs R sphere(M): least-squares rotation off R by mean {sam:.4} deg, max {sax:.4} deg; rms residual mean {srm:.2e}, max {srx:.2e}");
+    println!("  alignment to the exactly rotated sphere R sphere(M) (no re-mapping): error max {xx:.4} deg, mean {xm:.4} deg");
+}
+
+/// Candidates between two poses with identical connectivity, against the least-squares rotation of the
+/// corresponding sphere vertices.
+fn bench_pose_pair(a: &str, b: &str) {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/sumner/");
+    let (Some(ma), Some(mb)) = (load_mesh(&format!("{dir}{a}.obj")), load_mesh(&format!("{dir}{b}.obj"))) else { return };
+    if ma.positions.len() != mb.positions.len() {
+        println!("  {a} -> {b}: vertex counts differ, skipped");
+        return;
+    }
+    let (Ok((sa, ca, _, _)), Ok((sb, cb, _, _))) = (cli_prepare(&ma), cli_prepare(&mb)) else {
+        println!("  {a} -> {b}: sphere map / HKS failed");
+        return;
+    };
+    let reference = kabsch(&sa, &sb);
+    let rms = (sa.iter().zip(&sb).map(|(p, q)| (reference * *p - *q).length_squared()).sum::<f64>() / sa.len() as f64).sqrt();
+    let t = Instant::now();
+    let c = cli_align(&sa, &ma.faces, &ca, &sb, &mb.faces, &cb);
+    let dt = t.elapsed().as_secs_f64();
+    println!("  {a} -> {b}: {} candidates in {dt:.2} s (least-squares rotation of corresponding sphere vertices: rms residual {rms:.3}):", c.len());
+    for (i, q) in c.iter().enumerate() {
+        let (axis, angle) = axis_angle(q.rotation);
+        println!(
+            "    {i}: correlation {:.4}, {:.2} deg from the least-squares rotation (rotation {:.1} deg about [{:.3}, {:.3}, {:.3}])",
+            q.correlation,
+            rotation_angle_between(q.rotation, reference).to_degrees(),
+            angle.to_degrees(),
+            axis.x,
+            axis.y,
+            axis.z
+        );
+    }
+}
+
+fn bench_real_data() {
+    println!("== real data (as `cubecorr align`: sphere map + HKS log channels at t = 1, 0.5, 0.25) ==");
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/");
+    bench_rotated_copies("Sumner cat-01", &format!("{data}sumner/cat-01.obj"), 123);
+    bench_rotated_copies("TOSCA-5k horse0", &format!("{data}tosca5k/horse0.off"), 456);
+    println!("-- pose pairs (Sumner; identical connectivity gives the reference rotation) --");
+    bench_pose_pair("cat-01", "cat-05");
+    bench_pose_pair("lion-01", "lion-05");
 }
 
 fn main() {
