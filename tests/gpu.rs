@@ -382,3 +382,161 @@ fn lost_device_is_a_gpu_error() {
     println!("expected error: {}", r.unwrap_err());
 }
 
+
+// ---- whole matches: the GPU flow wired into the pipeline (`pipeline::FlowEngine`) ----
+
+use cubecorr::eval::{GroundTruth, HeatGeodesics, HeatOptions};
+use cubecorr::evaluate::evaluate_forward_with;
+use cubecorr::mesh::generate::sample_pair;
+use cubecorr::pipeline::{match_prepared_with, prepare, FlowDevice, FlowEngine, MatchOptions, MatchResult, PreparedShape};
+use cubecorr::Progress;
+
+/// Small match options (levels 16/32/64, 60 eigenpairs, bandwidth 32), as tests/pipeline.rs: seconds per
+/// match on lavapipe.
+fn match_options() -> MatchOptions {
+    MatchOptions { levels: vec![16, 32, 64], hks_eigenpairs: 60, bandwidth: 32, ..MatchOptions::default() }
+}
+
+/// The built-in sample pair (creature walk -> sit, identical connectivity), prepared once for all tests.
+fn prepared_pair() -> &'static (PreparedShape, PreparedShape, HeatGeodesics) {
+    static PAIR: std::sync::OnceLock<(PreparedShape, PreparedShape, HeatGeodesics)> = std::sync::OnceLock::new();
+    PAIR.get_or_init(|| {
+        let (a, b) = sample_pair();
+        let o = match_options();
+        let pa = prepare(&a, &o, &Progress::none()).expect("prepare source");
+        let pb = prepare(&b, &o, &Progress::none()).expect("prepare target");
+        let geo = HeatGeodesics::new(&pb.mesh, &HeatOptions::default()).expect("geodesics");
+        (pa, pb, geo)
+    })
+}
+
+fn mean_nge(r: &MatchResult) -> f64 {
+    let (_, tgt, geo) = prepared_pair();
+    let border = vec![false; r.forward.len()];
+    evaluate_forward_with(&tgt.mesh, geo, &r.forward, &border, &GroundTruth::Identity, &Progress::none()).expect("evaluate").all.mean
+}
+
+fn cpu_match() -> &'static MatchResult {
+    static CPU: std::sync::OnceLock<MatchResult> = std::sync::OnceLock::new();
+    CPU.get_or_init(|| {
+        let (a, b, _) = prepared_pair();
+        let r = match_prepared_with(a, b, &match_options(), &mut FlowEngine::cpu(), &Progress::none()).expect("cpu match");
+        assert_eq!(r.report.flow_device, "cpu");
+        assert_eq!(r.report.flow_solves.0, 0);
+        r
+    })
+}
+
+/// Fraction of source vertices with the same nearest target vertex in both results.
+fn same_vertices(a: &MatchResult, b: &MatchResult) -> f64 {
+    a.forward_vertices.iter().zip(&b.forward_vertices).filter(|(x, y)| x == y).count() as f64 / a.forward_vertices.len() as f64
+}
+
+/// Asserts the parity the issue asks for: >= 99.5% same nearest vertex, mean NGE within 1e-3.
+fn assert_match_parity(what: &str, gpu: &MatchResult, cpu: &MatchResult) {
+    let same = same_vertices(gpu, cpu);
+    let (eg, ec) = (mean_nge(gpu), mean_nge(cpu));
+    println!("{what}: {:.2}% same nearest vertex, mean NGE gpu {eg:.5} / cpu {ec:.5} (difference {:.2e})", 100.0 * same, (eg - ec).abs());
+    assert!(same >= 0.995, "{what}: only {:.2}% of source vertices have the same nearest vertex", 100.0 * same);
+    assert!((eg - ec).abs() < 1e-3, "{what}: mean NGE differs by {}", (eg - ec).abs());
+}
+
+#[test]
+fn whole_match_on_the_gpu_equals_the_cpu_match() {
+    let Some(ctx) = context("whole_match_on_the_gpu_equals_the_cpu_match") else { return };
+    let (a, b, _) = prepared_pair();
+    let mut engine = FlowEngine::with_context(ctx, FlowDevice::Gpu);
+    let t = std::time::Instant::now();
+    let gpu = match_prepared_with(a, b, &match_options(), &mut engine, &Progress::none()).expect("gpu match");
+    println!("GPU match in {:.2} s; report: device {}, adapter {:?}, solves {:?}, notices {:?}", t.elapsed().as_secs_f64(), gpu.report.flow_device, gpu.report.flow_adapter, gpu.report.flow_solves, gpu.report.flow_notices);
+    assert_eq!(gpu.report.flow_device, "gpu");
+    assert!(gpu.report.flow_solves.0 > 0 && gpu.report.flow_solves.1 == 0, "{:?}", gpu.report.flow_solves);
+    assert!(gpu.report.flow_notices.is_empty(), "{:?}", gpu.report.flow_notices);
+    assert!(gpu.report.flow_adapter.is_some());
+    let cpu = cpu_match();
+    assert_eq!(gpu.report.flow_solves.0, cpu.report.flow_solves.1, "the same number of solves on both devices");
+    assert_match_parity("GPU vs CPU whole match", &gpu, cpu);
+}
+
+#[test]
+fn auto_prefers_the_cpu_kernel_over_a_software_adapter() {
+    let Some(ctx) = context("auto_prefers_the_cpu_kernel_over_a_software_adapter") else { return };
+    let software = ctx.is_cpu_adapter();
+    drop(ctx);
+    let engine = FlowEngine::new_blocking(FlowDevice::Auto).expect("auto never fails");
+    println!("auto: device {}, adapter {:?}, notices {:?}", engine.device(), engine.adapter_name(), engine.notices());
+    if software {
+        assert_eq!(engine.device(), "cpu");
+        assert!(engine.notices().iter().any(|n| n.contains("software renderer")), "{:?}", engine.notices());
+    } else {
+        assert_eq!(engine.device(), "gpu");
+    }
+    // `gpu` takes any adapter, software ones included.
+    let forced = FlowEngine::new_blocking(FlowDevice::Gpu).expect("an adapter exists");
+    assert_eq!(forced.device(), "gpu");
+    assert_eq!(FlowEngine::new_blocking(FlowDevice::Cpu).expect("cpu").device(), "cpu");
+}
+
+/// A context whose storage buffers are limited to `bytes` (the flow kernels' 5 storage buffers allowed).
+fn small_buffer_context(test: &str, bytes: u64) -> Option<GpuContext> {
+    let mut limits = wgpu::Limits::downlevel_defaults();
+    limits.max_storage_buffers_per_shader_stage = gpu::MAX_STORAGE_BUFFERS;
+    limits.max_storage_buffer_binding_size = bytes;
+    context_with_limits(test, limits)
+}
+
+/// Level 64 needs 6 faces x 4 channels x 64^2 f32 = 393 216-byte image stacks; 200 000 bytes hold levels 16 and
+/// 32 (the largest buffer there, the motion tensor, is 122 880 bytes), so the GPU fails at the first solve of
+/// level 64, after every candidate's coarse levels ran on it.
+const LIMIT_BELOW_LEVEL_64: u64 = 200_000;
+
+#[test]
+fn gpu_failure_mid_run_finishes_on_the_cpu_under_auto() {
+    let Some(ctx) = small_buffer_context("gpu_failure_mid_run_finishes_on_the_cpu_under_auto", LIMIT_BELOW_LEVEL_64) else { return };
+    let (a, b, _) = prepared_pair();
+    let mut engine = FlowEngine::with_context(ctx, FlowDevice::Auto);
+    let r = match_prepared_with(a, b, &match_options(), &mut engine, &Progress::none()).expect("the run completes on the CPU");
+    println!("fallback: device {}, solves {:?}, notices {:?}", r.report.flow_device, r.report.flow_solves, r.report.flow_notices);
+    assert_eq!(r.report.flow_device, "cpu");
+    let (g, c) = r.report.flow_solves;
+    assert!(g > 0 && c > 0, "solves (gpu, cpu) = {:?}: the GPU should run the coarse levels", r.report.flow_solves);
+    assert_eq!(r.report.flow_notices.len(), 1, "{:?}", r.report.flow_notices);
+    let notice = &r.report.flow_notices[0];
+    assert!(notice.contains("finishes on the CPU") && notice.contains("max_storage_buffer_binding_size"), "{notice}");
+    assert_eq!(engine.device(), "cpu", "the failed context is dropped");
+    // Nothing lost: the same result as a CPU run (the failed solve was redone on the CPU from the same state).
+    let cpu = cpu_match();
+    assert_eq!(g + c, cpu.report.flow_solves.1);
+    assert_match_parity("GPU-then-CPU (fallback) vs CPU whole match", &r, cpu);
+}
+
+#[test]
+fn gpu_failure_mid_run_is_an_error_under_gpu() {
+    let Some(ctx) = small_buffer_context("gpu_failure_mid_run_is_an_error_under_gpu", LIMIT_BELOW_LEVEL_64) else { return };
+    let (a, b, _) = prepared_pair();
+    let mut engine = FlowEngine::with_context(ctx, FlowDevice::Gpu);
+    match match_prepared_with(a, b, &match_options(), &mut engine, &Progress::none()) {
+        Err(Error::Gpu(msg)) => {
+            println!("expected error: {msg}");
+            assert!(msg.contains("max_storage_buffer_binding_size") && msg.contains("flow: gpu"), "{msg}");
+        }
+        other => panic!("expected Error::Gpu, got {:?}", other.map(|r| r.report.flow_solves)),
+    }
+}
+
+#[test]
+fn lost_device_before_the_run_falls_back_to_the_cpu() {
+    let Some(ctx) = context("lost_device_before_the_run_falls_back_to_the_cpu") else { return };
+    ctx.device().destroy();
+    let (a, b, _) = prepared_pair();
+    let o = MatchOptions { levels: vec![16, 32], ..match_options() };
+    let mut engine = FlowEngine::with_context(ctx, FlowDevice::Auto);
+    let r = match_prepared_with(a, b, &o, &mut engine, &Progress::none()).expect("the run completes on the CPU");
+    println!("lost device: device {}, solves {:?}, notices {:?}", r.report.flow_device, r.report.flow_solves, r.report.flow_notices);
+    assert_eq!(r.report.flow_device, "cpu");
+    assert_eq!(r.report.flow_solves.0, 0);
+    assert!(r.report.flow_notices.iter().any(|n| n.contains("failed after 0 solves")), "{:?}", r.report.flow_notices);
+    // The same as a CPU run of the same options.
+    let cpu = match_prepared_with(a, b, &o, &mut FlowEngine::cpu(), &Progress::none()).expect("cpu");
+    assert_eq!(r.forward_vertices, cpu.forward_vertices);
+}

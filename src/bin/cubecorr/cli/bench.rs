@@ -11,11 +11,12 @@ use std::path::{Path, PathBuf};
 
 use cubecorr::eval::{GroundTruth, HeatGeodesics, HeatOptions};
 use cubecorr::evaluate::evaluate_forward_with;
-use cubecorr::pipeline::{match_prepared, prepare, Grid, MatchOptions, PreparedShape};
+use cubecorr::pipeline::{match_prepared_with, prepare, FlowEngine, Grid, MatchOptions, PreparedShape};
 use cubecorr::{Progress, Result, TriMesh};
 
 use super::common::{load, Stopwatch};
 use super::eval_cmd::border_flags;
+use super::match_cmd::{print_flow_notices, FlowArg};
 
 /// Arguments of `bench`.
 #[derive(clap::Args, Debug)]
@@ -41,6 +42,10 @@ pub struct Args {
     /// Further match options as JSON.
     #[arg(long)]
     options: Option<String>,
+    /// Where the optical flow runs (as `cubecorr match --flow`); one GPU context serves every pair.
+    /// Overrides `flow` in `--options`; default `auto`.
+    #[arg(long, value_enum)]
+    flow: Option<FlowArg>,
 }
 
 struct Pair {
@@ -141,7 +146,13 @@ pub fn run(args: Args) -> Result<i32> {
         "equirect" => vec![(Grid::Equirect, "equirect")],
         _ => vec![(Grid::Cube, "cube"), (Grid::Equirect, "equirect")],
     };
-    let base = cubecorr::pipeline::MatchOptions::from_json(args.options.as_deref().unwrap_or("{}"))?;
+    let mut base = cubecorr::pipeline::MatchOptions::from_json(args.options.as_deref().unwrap_or("{}"))?;
+    if let Some(f) = args.flow {
+        base.flow = f.into();
+    }
+    let mut engine = FlowEngine::new_blocking(base.flow)?;
+    print_flow_notices(engine.notices());
+    eprintln!("bench: flow on {}{}", engine.device(), engine.adapter_name().map(|a| format!(" (adapter {a})")).unwrap_or_default());
     let list = pairs(&args)?;
     eprintln!("bench: {} pairs x {} grids", list.len(), grids.len());
     let mut prepared: BTreeMap<PathBuf, std::result::Result<PreparedShape, String>> = BTreeMap::new();
@@ -163,7 +174,10 @@ pub fn run(args: Args) -> Result<i32> {
                 grid: gname,
                 ..Row::default()
             };
-            match run_pair(pair, *grid, &base, &prepared, &mut geodesics) {
+            let notices_before = engine.notices().len();
+            let outcome = run_pair(pair, *grid, &base, &mut engine, &prepared, &mut geodesics);
+            print_flow_notices(&engine.notices()[notices_before..]);
+            match outcome {
                 Ok(r) => row = Row { category: row.category, source: row.source, target: row.target, grid: gname, ..r },
                 Err(e) => row.status = format!("skipped: {e}"),
             }
@@ -190,6 +204,7 @@ fn run_pair(
     pair: &Pair,
     grid: Grid,
     base: &MatchOptions,
+    engine: &mut FlowEngine,
     prepared: &BTreeMap<PathBuf, std::result::Result<PreparedShape, String>>,
     geodesics: &mut BTreeMap<PathBuf, HeatGeodesics>,
 ) -> std::result::Result<Row, String> {
@@ -197,7 +212,7 @@ fn run_pair(
     let tgt = prepared[&pair.target].as_ref().map_err(|e| format!("{}: {e}", pair.target.display()))?;
     let opts = MatchOptions { grid, ..base.clone() };
     let mut clock = Stopwatch::start();
-    let result = match_prepared(src, tgt, &opts, &Progress::none()).map_err(|e| e.to_string())?;
+    let result = match_prepared_with(src, tgt, &opts, engine, &Progress::none()).map_err(|e| e.to_string())?;
     let seconds = clock.lap() + src.seconds.0 + src.seconds.1 + tgt.seconds.0 + tgt.seconds.1;
     let truth = match &pair.truth {
         GroundTruthSpec::Identity => GroundTruth::Identity,

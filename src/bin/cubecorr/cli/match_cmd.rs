@@ -1,11 +1,11 @@
-//! `cubecorr match SRC TGT -o DIR [--grid cube|equirect] [--json]`.
+//! `cubecorr match SRC TGT -o DIR [--grid cube|equirect] [--flow auto|gpu|cpu] [--json]`.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use cubecorr::mesh::validate;
 use cubecorr::nearest_point::SurfacePoint;
-use cubecorr::pipeline::{run as run_pipeline, Grid, MatchOptions, MatchResult};
+use cubecorr::pipeline::{run as run_pipeline, FlowDevice, Grid, MatchOptions, MatchResult};
 use cubecorr::{Error, Progress, Result};
 
 use super::common::{load, print_json, to_json, ProgressBar, Stopwatch};
@@ -23,6 +23,11 @@ pub struct Args {
     /// Registration grid.
     #[arg(long, value_enum, default_value_t = GridArg::Cube)]
     grid: GridArg,
+    /// Where the optical flow runs: `auto` (a hardware GPU when there is one, else the CPU; a GPU failure
+    /// mid-run finishes on the CPU with a notice), `gpu` (any adapter, software ones included; an error when
+    /// there is none or it fails) or `cpu`. Overrides `flow` in `--options`; default `auto`.
+    #[arg(long, value_enum)]
+    flow: Option<FlowArg>,
     /// Further options as JSON (keys of `MatchOptions`, e.g. '{"alpha":0.4,"levels":[16,32,64]}').
     #[arg(long)]
     options: Option<String>,
@@ -52,11 +57,42 @@ impl From<GridArg> for Grid {
     }
 }
 
-/// Builds match options from `--options` JSON and `--grid`.
-pub fn options(json: Option<&str>, grid: GridArg) -> Result<MatchOptions> {
+/// `--flow` values.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FlowArg {
+    /// A hardware GPU when there is one, else the CPU kernel.
+    Auto,
+    /// Any GPU adapter (software ones included); an error without one.
+    Gpu,
+    /// The CPU kernel.
+    Cpu,
+}
+
+impl From<FlowArg> for FlowDevice {
+    fn from(f: FlowArg) -> FlowDevice {
+        match f {
+            FlowArg::Auto => FlowDevice::Auto,
+            FlowArg::Gpu => FlowDevice::Gpu,
+            FlowArg::Cpu => FlowDevice::Cpu,
+        }
+    }
+}
+
+/// Builds match options from `--options` JSON, `--grid` and `--flow` (when given).
+pub fn options(json: Option<&str>, grid: GridArg, flow: Option<FlowArg>) -> Result<MatchOptions> {
     let mut o = MatchOptions::from_json(json.unwrap_or("{}"))?;
     o.grid = grid.into();
+    if let Some(f) = flow {
+        o.flow = f.into();
+    }
     Ok(o)
+}
+
+/// Prints the flow device's notices on stderr, one line each (`note: ...`).
+pub fn print_flow_notices(notices: &[String]) {
+    for n in notices {
+        eprintln!("note: {n}");
+    }
 }
 
 fn write_points(path: &Path, points: &[SurfacePoint]) -> Result<()> {
@@ -102,7 +138,7 @@ pub fn write_result(dir: &Path, result: &MatchResult, extra: serde_json::Value) 
 
 pub fn run(args: Args) -> Result<i32> {
     let mut clock = Stopwatch::start();
-    let opts = options(args.options.as_deref(), args.grid)?;
+    let opts = options(args.options.as_deref(), args.grid, args.flow)?;
     // Read and validate both inputs first, so that an error names the mesh it is about.
     let mut meshes = Vec::with_capacity(2);
     for (role, path) in [("source", &args.source), ("target", &args.target)] {
@@ -122,6 +158,7 @@ pub fn run(args: Args) -> Result<i32> {
     let result = run_pipeline(&src, &tgt, &opts, &Progress::new(&cb));
     bar.finish();
     let result = result?;
+    print_flow_notices(&result.report.flow_notices);
     let total_s = clock.lap();
     let extra = serde_json::json!({
         "source": args.source.display().to_string(),
@@ -155,7 +192,11 @@ pub fn run(args: Args) -> Result<i32> {
         for (s, t) in &r.stage_seconds {
             println!("time {s:<22} {t:.3} s");
         }
-        println!("time total                  {total_s:.3} s (flow on {})", r.flow_device);
+        let adapter = match (&r.flow_adapter, r.flow_device.as_str()) {
+            (Some(a), "gpu") => format!(", adapter {a}"),
+            _ => String::new(),
+        };
+        println!("time total                  {total_s:.3} s (flow on {}{adapter})", r.flow_device);
         println!("wrote {}", args.output.display());
     }
     Ok(0)
