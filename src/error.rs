@@ -205,6 +205,18 @@ pub enum NumericalError {
         /// Number of inverted triangles.
         count: usize,
     },
+    /// Inverted spherical triangles remain after every repair that was tried.
+    #[error("{stage}: {inverted} of {faces} spherical triangles remain inverted ({detail})")]
+    InvertedRemain {
+        /// Stage name, e.g. "sphere untangling".
+        stage: &'static str,
+        /// Inverted triangles left.
+        inverted: usize,
+        /// Triangles of the mesh.
+        faces: usize,
+        /// What was tried, with its figures.
+        detail: String,
+    },
 }
 
 fn fmt_list(v: &[usize]) -> String {

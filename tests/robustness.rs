@@ -421,11 +421,18 @@ fn check_sphere_map(name: &str, m: &TriMesh) -> std::result::Result<String, Stri
             if inverted > 0 {
                 return Err(format!("{name}: Ok with {inverted} inverted triangles (of {})", m.faces.len()));
             }
+            let d = &map.diagnostics;
             Ok(format!(
-                "{name}: {} faces, ok, 0 inverted (after CMCF {}), area distortion {:.3}",
+                "{name}: {} faces, ok, 0 inverted; initial map {} ({} inverted, distortion {:.3}), {} authalic \
+                 iterations, {} patches, area distortion {:.3}; fallback because: {}",
                 m.faces.len(),
-                map.diagnostics.inverted_after_cmcf,
-                map.diagnostics.area_distortion_final
+                d.initial_map,
+                d.inverted_after_cmcf,
+                d.area_distortion_cmcf,
+                d.authalic_iterations,
+                d.untangle_patches,
+                d.area_distortion_final,
+                d.fallback_reason.as_deref().unwrap_or("-")
             ))
         }
         Err(Error::Numerical(e)) => Ok(format!("{name}: refused: {e}")),
@@ -466,10 +473,8 @@ fn sphere_map_on_slivers_and_near_duplicates() {
     assert!(failures.is_empty(), "{failures:#?}");
 }
 
+/// Since the Tutte fallback of `sphere_map` (src/sphere/tutte.rs), every hard mesh maps (none is refused).
 #[test]
-#[ignore = "sphere map limitation (src/sphere, being reworked): it refuses the STL-style cylinders (n = 64, 200) \
-            and the Moebius-warped spheres (k = 10, 40) with NotConverged 'sphere untangling did not converge after \
-            0 iterations' instead of mapping them; the property of the test above holds (no silent inversion)"]
 fn sphere_map_maps_needles_and_uneven_sizes_without_refusing() {
     let refused: Vec<String> = hard_meshes()
         .into_iter()
@@ -719,3 +724,4 @@ fn write_large_meshes() {
         println!("{name}: {} vertices, {} faces", m.vertex_count(), m.face_count());
     }
 }
+

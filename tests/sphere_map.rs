@@ -163,9 +163,14 @@ fn real_data_full_sweep() {
                 Ok(r) => {
                     let inv = count_inverted(&r.positions, &m.faces);
                     let dist = area_distortion(&m, &r.positions);
-                    println!("{stem}: inverted {inv}, distortion {dist:.3}");
+                    let d = &r.diagnostics;
+                    println!("{stem}: inverted {inv}, distortion {dist:.3}, {} flow steps, initial map {}", d.cmcf_steps_run, d.initial_map);
                     if inv > 0 || !(dist < 0.39) {
                         failures.push(format!("{stem}: {inv} inverted, distortion {dist:.3}"));
+                    }
+                    // The Tutte fallback is for meshes the flow cannot handle; the real data never needs it.
+                    if d.initial_map != "curvature flow" {
+                        failures.push(format!("{stem}: fell back to {} ({:?})", d.initial_map, d.fallback_reason));
                     }
                 }
                 Err(e) => failures.push(format!("{stem}: {e}")),
@@ -193,4 +198,28 @@ fn untangle_repairs_synthetic_folds() {
     assert_eq!(rep.inverted_initial, before);
     assert_eq!(count_inverted(&x, &m.faces), 0);
     assert!(x.iter().all(|p| (p.length() - 1.0).abs() < 1e-12));
+}
+
+/// The Tutte fallback embedding: the gnomonic lift is inversion-free by construction (icosphere, a
+/// tetrahedron with no interior vertex, a cylinder with fanned caps); the stereographic lift is on an
+/// icosphere (small triangles), and both give unit vectors.
+#[test]
+fn tutte_sphere_embeddings_are_valid() {
+    use cubecorr::sphere::{tutte_sphere, Lift};
+    let tetra = TriMesh::new(
+        vec![Vec3::new(1.0, 1.0, 1.0), Vec3::new(1.0, -1.0, -1.0), Vec3::new(-1.0, 1.0, -1.0), Vec3::new(-1.0, -1.0, 1.0)],
+        vec![[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]],
+    );
+    for (name, m) in [("icosphere(3)", icosphere(3)), ("tetrahedron", tetra), ("bumpy", bumpy(3))] {
+        for lift in [Lift::Gnomonic, Lift::Stereographic] {
+            let x = tutte_sphere(&m.positions, &m.faces, lift).expect("embedding");
+            assert_eq!(x.len(), m.vertex_count());
+            assert!(x.iter().all(|p| (p.length() - 1.0).abs() < 1e-12), "{name} {lift:?}");
+            let inv = count_inverted(&x, &m.faces);
+            println!("{name} {lift:?}: {inv} inverted");
+            if lift == Lift::Gnomonic || name != "tetrahedron" {
+                assert_eq!(inv, 0, "{name} {lift:?}");
+            }
+        }
+    }
 }

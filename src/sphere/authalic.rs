@@ -208,7 +208,7 @@ fn dot3(a: &[Vec3], b: &[Vec3]) -> Real {
 /// Progress is reported as `(progress_stage, iteration / max_iterations)`.
 ///
 /// # Errors
-/// [`crate::NumericalError::NotConverged`] when inverted triangles cannot be untangled;
+/// [`crate::NumericalError::InvertedRemain`] when inverted triangles cannot be untangled;
 /// [`crate::NumericalError::NotPositiveDefinite`] if a system cannot be factored;
 /// [`crate::Error::Cancelled`] from `progress`.
 pub fn authalic_evolution(

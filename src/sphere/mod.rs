@@ -20,15 +20,17 @@
 pub mod authalic;
 pub mod cmcf;
 pub mod moebius;
+pub mod tutte;
 pub mod untangle;
 
 pub use authalic::{authalic_evolution, orient, spherical_triangle_area, AuthalicOptions, AuthalicReport};
+pub use tutte::{tutte_sphere, Lift};
 pub use untangle::{untangle, UntangleReport};
 pub use cmcf::{conformalized_mcf, CmcfResult};
 pub use moebius::{moebius_centre, moebius_inversion, spherical_centre};
 
 use crate::clock::StageTimer;
-use crate::error::{Error, MeshError, Result};
+use crate::error::{Error, MeshError, NumericalError, Result};
 use crate::math::{Real, Vec3};
 use crate::mesh::TriMesh;
 use crate::operators::MassKind;
@@ -84,8 +86,14 @@ impl Default for SphereMapOptions {
 /// Figures measured by [`sphere_map`].
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct SphereDiagnostics {
-    /// Inverted spherical triangles right after projecting the curvature flow to the sphere.
+    /// Inverted spherical triangles of the initial map: right after projecting the curvature flow to the
+    /// sphere, or of the Tutte fallback (see `initial_map`).
     pub inverted_after_cmcf: usize,
+    /// Which initial map the authalic stage started from: `"curvature flow"` (the normal case),
+    /// `"Tutte, stereographic"` or `"Tutte, gnomonic"` (the fallbacks of [`sphere_map`]).
+    pub initial_map: String,
+    /// Why the curvature flow's map was not used (`None` in the normal case).
+    pub fallback_reason: Option<String>,
     /// Inverted spherical triangles of the returned map.
     pub inverted_final: usize,
     /// [`area_distortion`] after the curvature flow and Moebius centring.
@@ -217,6 +225,9 @@ pub fn sphere_map(mesh: &TriMesh, opts: &SphereMapOptions, progress: &Progress) 
     check_input(mesh)?;
     check_options(opts)?;
     let mut timer = StageTimer::start();
+    let areas = mesh.face_areas();
+    let total: Real = areas.iter().sum();
+    let weights: Vec<Real> = areas.iter().map(|a| a / total).collect();
     let flow = conformalized_mcf(
         mesh,
         opts.cmcf_steps,
@@ -225,15 +236,84 @@ pub fn sphere_map(mesh: &TriMesh, opts: &SphereMapOptions, progress: &Progress) 
         opts.cmcf_mass,
         progress,
         STAGE_CMCF,
-    )?;
+    );
     timer.mark("cmcf");
-    let mut positions: Vec<Vec3> = flow.positions.iter().map(|p| p.normalize_or(Vec3::Z)).collect();
-    let inverted_after_cmcf = count_inverted(&positions, &mesh.faces);
-    let areas = mesh.face_areas();
-    let total: Real = areas.iter().sum();
-    let weights: Vec<Real> = areas.iter().map(|a| a / total).collect();
-    moebius_centre(&mut positions, &mesh.faces, &weights, opts.moebius_iterations, opts.moebius_tolerance);
-    timer.mark("moebius");
+    let mut cmcf_steps_run = 0;
+    // Why the flow's map is not used: it diverged, or it did not settle (on strongly graded meshes the flow
+    // drifts along the Moebius group, on STL cylinders it degenerates; both grow the step without bound).
+    let mut fallback_reason = match flow {
+        Ok(f) => {
+            cmcf_steps_run = f.steps_run;
+            if opts.cmcf_tolerance > 0.0 && !(f.last_change < opts.cmcf_tolerance) {
+                Some(format!(
+                    "curvature flow did not settle in {} steps (last RMS step {:.2e}, tolerance {:.1e})",
+                    f.steps_run, f.last_change, opts.cmcf_tolerance
+                ))
+            } else {
+                let mut positions: Vec<Vec3> = f.positions.iter().map(|p| p.normalize_or(Vec3::Z)).collect();
+                let inverted = count_inverted(&positions, &mesh.faces);
+                moebius_centre(&mut positions, &mesh.faces, &weights, opts.moebius_iterations, opts.moebius_tolerance);
+                timer.mark("moebius");
+                match finish(mesh, &weights, positions, inverted, "curvature flow", None, cmcf_steps_run, opts, progress, &mut timer) {
+                    Ok(map) => return Ok(map),
+                    Err(Error::Numerical(NumericalError::InvertedRemain { inverted, faces, .. })) => {
+                        Some(format!("curvature flow map: {inverted} of {faces} inverted triangles left by untangling"))
+                    }
+                    Err(e) => return Err(e),
+                }
+            }
+        }
+        Err(Error::Numerical(e @ NumericalError::Diverged { .. })) => Some(e.to_string()),
+        Err(e) => return Err(e),
+    };
+    // Fallbacks: a global Tutte embedding, lifted conformally, then orientation-exactly.
+    let mut tried = Vec::new();
+    let mut fewest = mesh.face_count();
+    for (lift, name) in [(Lift::Stereographic, "Tutte, stereographic"), (Lift::Gnomonic, "Tutte, gnomonic")] {
+        let mut positions = tutte_sphere(&mesh.positions, &mesh.faces, lift)?;
+        let inverted = count_inverted(&positions, &mesh.faces);
+        // Moebius centring keeps small triangles' orientation but may flip large ones: kept only if it
+        // inverts nothing more.
+        let mut centred = positions.clone();
+        moebius_centre(&mut centred, &mesh.faces, &weights, opts.moebius_iterations, opts.moebius_tolerance);
+        if count_inverted(&centred, &mesh.faces) <= inverted {
+            positions = centred;
+        }
+        let inverted = count_inverted(&positions, &mesh.faces);
+        timer.mark("fallback");
+        match finish(mesh, &weights, positions, inverted, name, fallback_reason.clone(), cmcf_steps_run, opts, progress, &mut timer) {
+            Ok(map) => return Ok(map),
+            Err(Error::Numerical(NumericalError::InvertedRemain { inverted: left, .. })) => {
+                fewest = fewest.min(left);
+                tried.push(format!("{name}: {inverted} inverted, {left} left by untangling"));
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    let reason = fallback_reason.take().unwrap_or_default();
+    Err(NumericalError::InvertedRemain {
+        stage: "sphere map",
+        inverted: fewest,
+        faces: mesh.face_count(),
+        detail: format!("{reason}; {}", tried.join("; ")),
+    }
+    .into())
+}
+
+/// Authalic stage (when enabled) and diagnostics of an initial map.
+#[allow(clippy::too_many_arguments)]
+fn finish(
+    mesh: &TriMesh,
+    weights: &[Real],
+    mut positions: Vec<Vec3>,
+    inverted_initial: usize,
+    initial_map: &str,
+    fallback_reason: Option<String>,
+    cmcf_steps_run: usize,
+    opts: &SphereMapOptions,
+    progress: &Progress,
+    timer: &mut StageTimer,
+) -> Result<SphereMap> {
     let area_distortion_cmcf = area_distortion(mesh, &positions);
     let mut authalic_iterations = 0;
     let mut untangle_patches = 0;
@@ -241,7 +321,7 @@ pub fn sphere_map(mesh: &TriMesh, opts: &SphereMapOptions, progress: &Progress) 
         let rep = authalic_evolution(
             &mut positions,
             &mesh.faces,
-            &weights,
+            weights,
             &mesh.positions,
             &opts.authalic_options,
             progress,
@@ -252,14 +332,16 @@ pub fn sphere_map(mesh: &TriMesh, opts: &SphereMapOptions, progress: &Progress) 
         timer.mark("authalic");
     }
     let diagnostics = SphereDiagnostics {
-        inverted_after_cmcf,
+        inverted_after_cmcf: inverted_initial,
+        initial_map: initial_map.to_string(),
+        fallback_reason,
         inverted_final: count_inverted(&positions, &mesh.faces),
         area_distortion_cmcf,
         area_distortion_final: area_distortion(mesh, &positions),
-        cmcf_steps_run: flow.steps_run,
+        cmcf_steps_run,
         authalic_iterations,
         untangle_patches,
-        stage_seconds: timer.stages,
+        stage_seconds: timer.stages.clone(),
     };
     Ok(SphereMap { positions, diagnostics })
 }

@@ -82,7 +82,7 @@ impl Adjacency {
 
 /// Symmetrised mean-value edge weights of the original mesh (#F x 3: weight of edge (f[a], f[a+1]) as
 /// seen from face t; an interior edge's weight is the sum of its two faces' entries).
-fn mean_value_weights(original: &[Vec3], faces: &[[usize; 3]]) -> Vec<[Real; 3]> {
+pub(crate) fn mean_value_weights(original: &[Vec3], faces: &[[usize; 3]]) -> Vec<[Real; 3]> {
     faces
         .iter()
         .map(|f| {
@@ -115,8 +115,8 @@ fn mean_value_weights(original: &[Vec3], faces: &[[usize; 3]]) -> Vec<[Real; 3]>
 /// the embedding weights. Each cluster grows at most `max_rings` rings.
 ///
 /// # Errors
-/// [`NumericalError::NotConverged`] when inverted faces remain after all rounds (a patch never became
-/// convex within `max_rings`, or round-off defeated the embedding);
+/// [`NumericalError::InvertedRemain`] when inverted faces remain after all rounds (no patch grown within
+/// `max_rings` embedded without inversions, or round-off defeated the embedding), with the counts;
 /// [`NumericalError::NotPositiveDefinite`] if a patch system cannot be factored.
 pub fn untangle(
     positions: &mut [Vec3],
@@ -138,7 +138,9 @@ pub fn untangle(
     let mut stamp = 0u32;
     let rounds = 30;
     let mut left = bad.len();
+    let mut rounds_run = 0;
     for _round in 0..rounds {
+        rounds_run += 1;
         let bad: Vec<usize> = (0..faces.len()).filter(|&t| inverted(positions, &faces[t])).collect();
         left = bad.len();
         if bad.is_empty() {
@@ -196,8 +198,17 @@ pub fn untangle(
     }
     report.inverted_final = left;
     if left > 0 {
-        return Err(NumericalError::NotConverged { stage: STAGE, iterations: report.patches, residual: left as Real }
-            .into());
+        return Err(NumericalError::InvertedRemain {
+            stage: STAGE,
+            inverted: left,
+            faces: faces.len(),
+            detail: format!(
+                "{} inverted before; {} patches re-embedded in {rounds_run} rounds of up to {max_rings} rings, the \
+                 largest {} faces",
+                report.inverted_initial, report.patches, report.largest_patch
+            ),
+        }
+        .into());
     }
     Ok(report)
 }
