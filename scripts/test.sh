@@ -16,6 +16,7 @@ RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --lib
 echo "== wasm tests (wasm-bindgen-test, headless Chromium) =="
 export CHROMEDRIVER=/usr/bin/chromedriver
 cargo test --target wasm32-unknown-unknown --test web
+WASM_BINDGEN_TEST_TIMEOUT=600 cargo test --target wasm32-unknown-unknown --test web_gpu
 
 if [ -d tests/e2e ] && [ -f package.json ] && grep -q '"test:e2e"' package.json; then
   echo "== browser end-to-end tests =="

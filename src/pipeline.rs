@@ -648,7 +648,7 @@ pub async fn match_prepared_async(
         bijectivity: bijectivity(source, &forward_vertices, &backward_vertices, target.vertex_count()),
         flow_device: if gpu_solves > 0 && cpu_solves == 0 { "gpu" } else { "cpu" }.into(),
         flow_adapter: engine.adapter_name().map(str::to_string),
-        flow_notices: engine.notices()[notices_before..].to_vec(),
+        flow_notices: engine.run_notices(notices_before),
         flow_solves: (gpu_solves, cpu_solves),
     };
     Ok(MatchResult {
@@ -678,6 +678,8 @@ pub struct FlowEngine {
     gpu: Option<optical_flow::gpu::GpuContext>,
     adapter: Option<String>,
     notices: Vec<String>,
+    /// The first `choice_notices` notices say why the engine was made as it is: every report repeats them.
+    choice_notices: usize,
     gpu_solves: usize,
     cpu_solves: usize,
 }
@@ -704,6 +706,7 @@ impl FlowEngine {
             gpu: None,
             adapter: None,
             notices: Vec::new(),
+            choice_notices: 0,
             gpu_solves: 0,
             cpu_solves: 0,
         }
@@ -718,6 +721,16 @@ impl FlowEngine {
     /// [`Error::Gpu`] for `Gpu` when no usable adapter exists (or the build has no `gpu` feature, or on
     /// wasm32).
     pub fn new_blocking(device: FlowDevice) -> Result<Self> {
+        Self::choose_blocking(device).map(Self::chosen)
+    }
+
+    /// Marks the notices so far as the reasons of the engine's choice (repeated in every report).
+    fn chosen(mut self) -> Self {
+        self.choice_notices = self.notices.len();
+        self
+    }
+
+    fn choose_blocking(device: FlowDevice) -> Result<Self> {
         if device == FlowDevice::Cpu {
             return Ok(Self::cpu());
         }
@@ -743,7 +756,7 @@ impl FlowEngine {
     pub async fn new(device: FlowDevice) -> Result<Self> {
         #[cfg(all(feature = "gpu", target_arch = "wasm32"))]
         if device != FlowDevice::Cpu {
-            return Self::from_context(device, optical_flow::gpu::GpuContext::new().await);
+            return Self::from_context(device, optical_flow::gpu::GpuContext::new().await).map(Self::chosen);
         }
         Self::new_blocking(device)
     }
@@ -813,6 +826,14 @@ impl FlowEngine {
     /// The notices so far (why the CPU was chosen, a GPU failure and the fallback), one line each.
     pub fn notices(&self) -> &[String] {
         &self.notices
+    }
+
+    /// The notices for a run that began when `notices().len()` was `before`: the reasons of the engine's
+    /// choice, then what happened since.
+    fn run_notices(&self, before: usize) -> Vec<String> {
+        let mut out = self.notices[..self.choice_notices].to_vec();
+        out.extend_from_slice(&self.notices[before.max(self.choice_notices)..]);
+        out
     }
 
     /// Solves run so far: (on the GPU, on the CPU).

@@ -28,6 +28,8 @@ pub struct GpuContext {
     device: wgpu::Device,
     queue: wgpu::Queue,
     info: wgpu::AdapterInfo,
+    /// [`Self::adapter_name`].
+    name: String,
     /// Set by the device-lost callback: the reason and message.
     lost: Arc<Mutex<Option<String>>>,
     /// Set by the uncaptured-error handler (errors raised outside our error scopes).
@@ -158,7 +160,13 @@ impl GpuContext {
                 }
             }));
         }
-        Self { device, queue, info: adapter_info, lost, uncaptured, pipelines: Mutex::new(None), poll_timeout: DEFAULT_POLL_TIMEOUT }
+        let name = if adapter_info.name.trim().is_empty() {
+            let kind = if adapter_info.device_type == wgpu::DeviceType::Cpu { " (software)" } else { "" };
+            format!("unnamed {:?} adapter{kind}", adapter_info.backend)
+        } else {
+            adapter_info.name.clone()
+        };
+        Self { device, queue, info: adapter_info, name, lost, uncaptured, pipelines: Mutex::new(None), poll_timeout: DEFAULT_POLL_TIMEOUT }
     }
 
     /// Sets the bound on one wait for the GPU (native; default [`DEFAULT_POLL_TIMEOUT`]). A solve that takes
@@ -169,9 +177,11 @@ impl GpuContext {
         self
     }
 
-    /// The adapter's name, e.g. "llvmpipe (LLVM 15.0.6, 256 bits)" for lavapipe.
+    /// The adapter's name, e.g. "llvmpipe (LLVM 15.0.6, 256 bits)" for lavapipe; where the adapter gives
+    /// none (browsers may hide it: Chromium's SwiftShader reports an empty description) a description such
+    /// as "unnamed BrowserWebGpu adapter (software)".
     pub fn adapter_name(&self) -> &str {
-        &self.info.name
+        &self.name
     }
 
     /// The adapter's description (name, backend, device type, driver).
