@@ -1,6 +1,6 @@
 //! CPU vs GPU Horn-Schunck flow solve (`solve_flow` vs `solve_flow_gpu`), one registration level = one call.
 //!
-//! `cargo bench --bench gpu_flow [-- --runs N --sizes 32,64,128]`
+//! `cargo bench --bench gpu_flow [-- --runs N --sizes 32,64,128 --match-runs M --match-levels 16,32,64,128]`
 //!
 //! For each face size: 6 faces x 4 channels, the registration's default settings (alpha 0.5, 50 Jacobi
 //! iterations, 1 warp, 2 pyramid levels, symmetric warp), wall time of the CPU solve (rayon over faces when
@@ -8,6 +8,12 @@
 //! median of the runs), the GPU's dispatches per pyramid level, and the bytes moved between host and GPU. A
 //! second GPU timing with 0 Jacobi iterations separates the per-iteration cost, which is dispatch work only
 //! (no transfers).
+//!
+//! Then a whole match (`pipeline::match_prepared_with`) of the built-in sample pair (creature walk -> sit,
+//! default `MatchOptions`, levels `--match-levels`, both shapes prepared once) with the flow on the CPU kernel
+//! and on the GPU context (forced, `FlowDevice::Gpu`; one context for all runs): wall time (median of
+//! `--match-runs`, default 3; 0 skips), the flow solves per device, and the parity figures (same nearest
+//! vertex, mean NGE with identity ground truth).
 
 use std::time::Instant;
 
@@ -49,11 +55,24 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let mut runs = 5usize;
     let mut sizes = vec![32u32, 64, 128];
+    let mut match_runs = 3usize;
+    let mut match_levels: Option<Vec<usize>> = None;
     let mut i = 1;
     while i < args.len() {
         match args[i].as_str() {
             "--runs" if i + 1 < args.len() => {
                 runs = args[i + 1].parse().unwrap_or(runs).max(1);
+                i += 1;
+            }
+            "--match-runs" if i + 1 < args.len() => {
+                match_runs = args[i + 1].parse().unwrap_or(match_runs);
+                i += 1;
+            }
+            "--match-levels" if i + 1 < args.len() => {
+                let parsed: Vec<usize> = args[i + 1].split(',').filter_map(|s| s.trim().parse().ok()).collect();
+                if !parsed.is_empty() {
+                    match_levels = Some(parsed);
+                }
                 i += 1;
             }
             "--sizes" if i + 1 < args.len() => {
@@ -162,5 +181,69 @@ fn main() {
                 s.dispatches - s.jacobi_dispatches
             );
         }
+    }
+    if match_runs > 0 {
+        whole_match(ctx, match_runs, match_levels);
+    }
+}
+
+/// Whole match of the sample pair, CPU kernel vs GPU context.
+fn whole_match(ctx: GpuContext, runs: usize, levels: Option<Vec<usize>>) {
+    use cubecorr::eval::GroundTruth;
+    use cubecorr::evaluate::evaluate_forward;
+    use cubecorr::mesh::generate::sample_pair;
+    use cubecorr::pipeline::{match_prepared_with, prepare, FlowDevice, FlowEngine, MatchOptions, MatchResult};
+    use cubecorr::Progress;
+
+    let (a, b) = sample_pair();
+    let mut o = MatchOptions::default();
+    if let Some(l) = levels {
+        o.levels = l;
+    }
+    let prep = |m| prepare(m, &o, &Progress::none());
+    let (pa, pb) = match (prep(&a), prep(&b)) {
+        (Ok(pa), Ok(pb)) => (pa, pb),
+        (Err(e), _) | (_, Err(e)) => {
+            println!("whole match: prepare failed: {e}");
+            return;
+        }
+    };
+    println!();
+    println!("whole match: sample pair (creature walk -> sit, {} vertices), levels {:?}, default options otherwise", a.vertex_count(), o.levels);
+    let adapter = ctx.adapter_name().to_string();
+    let mut engines = [("cpu", FlowEngine::cpu()), ("gpu", FlowEngine::with_context(ctx, FlowDevice::Gpu))];
+    let mut results: Vec<MatchResult> = Vec::new();
+    for (name, engine) in engines.iter_mut() {
+        let mut times = Vec::new();
+        let mut last = None;
+        for _ in 0..runs {
+            let t = Instant::now();
+            match match_prepared_with(&pa, &pb, &o, engine, &Progress::none()) {
+                Ok(r) => last = Some(r),
+                Err(e) => {
+                    println!("  {name}: match failed: {e}");
+                    break;
+                }
+            }
+            times.push(t.elapsed().as_secs_f64());
+        }
+        let Some(r) = last else { continue };
+        let reg = r.report.stage_seconds.iter().find(|(s, _)| s == "registration").map(|(_, s)| *s).unwrap_or(f64::NAN);
+        println!(
+            "  flow {name}: match {:.3} s (median of {}; registration stage {reg:.3} s), device {}, solves (gpu, cpu) {:?}{}",
+            median(times.clone()),
+            times.len(),
+            r.report.flow_device,
+            r.report.flow_solves,
+            if *name == "gpu" { format!(", adapter {adapter}") } else { String::new() }
+        );
+        results.push(r);
+    }
+    if let [c, g] = &results[..] {
+        let same = c.forward_vertices.iter().zip(&g.forward_vertices).filter(|(x, y)| x == y).count() as f64 / c.forward_vertices.len() as f64;
+        let nge = |r: &MatchResult| {
+            evaluate_forward(&pb.mesh, &r.forward, &vec![false; r.forward.len()], &GroundTruth::Identity, &Progress::none()).map(|e| e.all.mean).unwrap_or(f64::NAN)
+        };
+        println!("  parity: {:.2}% same nearest vertex; mean NGE cpu {:.5}, gpu {:.5}", 100.0 * same, nge(c), nge(g));
     }
 }

@@ -328,6 +328,12 @@ async function applyCorrespondence(corr) {
   const badge = $('device-badge');
   badge.textContent = device ? `flow: ${device.toUpperCase()}` : 'flow: ?';
   badge.className = `badge ${device === 'gpu' ? 'gpu' : device === 'cpu' ? 'cpu' : ''}`;
+  // Tooltip: the adapter and why the flow ran where it did (flow_notices: auto chose the CPU, or a GPU
+  // failure mid-run finished on the CPU). textContent/title only: never HTML.
+  const r = corr.report || {};
+  const notes = Array.isArray(r.flow_notices) ? r.flow_notices.filter((n) => typeof n === 'string') : [];
+  const adapter = typeof r.flow_adapter === 'string' && r.flow_adapter ? `GPU adapter: ${r.flow_adapter}` : '';
+  badge.title = ['where the optical flow ran', adapter, ...notes].filter(Boolean).join('\n');
   const tm = state.meshes.tgt;
   state.srcColours = pullBack(state.tgtColours, tm.indices, corr.forwardFaces, corr.forwardBary);
   await evaluateIfPossible();
@@ -405,6 +411,9 @@ function showReport(report) {
   if (!report || typeof report !== 'object' || Object.keys(report).length === 0) { box.hidden = true; return; }
   const lines = [];
   if (report.flow_device) lines.push(`flow device: ${report.flow_device}`);
+  if (typeof report.flow_adapter === 'string' && report.flow_adapter) lines.push(`GPU adapter: ${report.flow_adapter}`);
+  if (Array.isArray(report.flow_solves)) lines.push(`flow solves (GPU, CPU): ${report.flow_solves.join(', ')}`);
+  if (Array.isArray(report.flow_notices)) for (const n of report.flow_notices) lines.push(`flow notice: ${n}`);
   if (Array.isArray(report.sizes)) lines.push(`sizes (vertices, faces): ${report.sizes.map((s) => s.join(', ')).join(' / ')}`);
   if (Array.isArray(report.stage_seconds)) for (const [n, s] of report.stage_seconds) lines.push(`${n}: ${Number(s).toFixed(2)} s`);
   const b = report.bijectivity;

@@ -1,8 +1,11 @@
 // cubecorr Web Worker: owns the wasm module and every Mesh / Correspondence object.
 //
-// Matching is synchronous and long, so it runs here and the page stays responsive. The page cancels a run by
-// terminating this worker and starting a fresh one (see main.js); onProgress also returns false once a
-// 'cancel' message has been seen, which helps the async (WebGPU) path stop at its next progress report.
+// Matching is long, so it runs here and the page stays responsive: matchMeshesAsync (the flow on WebGPU as
+// options.flow says: auto = a hardware adapter else the CPU, gpu = any adapter, SwiftShader included) unless
+// flow is 'cpu', then the synchronous matchMeshes. The report's flow_device says which ran (the badge). The
+// page cancels a run by terminating this worker and starting a fresh one (see main.js); onProgress also
+// returns false once a 'cancel' message has been seen, which stops the async path at its next progress
+// report (the promise rejects with "cancelled").
 //
 // Protocol: the page posts {id, op, ...}; the worker answers {id, ok: true, result} or {id, ok: false, error}
 // (error is the one-line Error message from wasm), and posts {type: 'progress', id, stage, fraction} while

@@ -338,19 +338,27 @@ describe('cubecorr browser app', () => {
     await waitState(probe, ['ready', 'error'], 120000);
     const hasGpu = await probe.evaluate(() => window.cubecorrTest.gpu);
     await probe.close();
-    if (!hasGpu) { t.skip('no WebGPU adapter, or the wasm build has no gpuAvailable/matchMeshesAsync'); return; }
+    // Chromium runs with --enable-unsafe-webgpu, which gives the SwiftShader adapter without a GPU: a missing
+    // adapter is a failure unless CUBECORR_E2E_NO_WEBGPU=1 says this browser has none.
+    if (!hasGpu && process.env.CUBECORR_E2E_NO_WEBGPU === '1') { t.skip('no WebGPU adapter (CUBECORR_E2E_NO_WEBGPU=1)'); return; }
+    assert.ok(hasGpu, 'gpuAvailable() is false: no WebGPU adapter in headless Chromium with --enable-unsafe-webgpu');
     const r = await openAndMatch('flow=gpu', t);
     if (!r) return;
     const { page, h } = r;
     log(`sample pair matched in the browser (WebGPU flow): ${h.matchSeconds.toFixed(2)} s`);
+    const report = await page.evaluate(() => window.cubecorrTest.report);
+    log(`WebGPU run: adapter ${report && report.flow_adapter}, solves (gpu, cpu) ${report && report.flow_solves}, notices ${JSON.stringify(report && report.flow_notices)}`);
     assert.equal(h.device, 'gpu');
+    assert.deepEqual(report.flow_notices, [], 'the GPU run should need no fallback');
+    assert.equal(report.flow_solves[1], 0, 'every flow solve should run on the GPU');
     assert.match(await page.locator('#device-badge').textContent(), /GPU/);
     assertColoured(await canvasImage(page, 'matched-gpu.png'), 'matched (GPU)');
     if (cpuFaces) {
       const f = await page.evaluate(() => window.cubecorrTest.forwardFaces());
       const same = f.filter((x, i) => x === cpuFaces[i]).length / f.length;
       log(`GPU vs CPU forward map: ${(100 * same).toFixed(1)}% of source vertices land on the same target face`);
-      assert.ok(same > 0.5, `GPU and CPU maps agree on only ${(100 * same).toFixed(1)}% of faces`);
+      // The WebGPU and CPU flows agree to f32 rounding (bit for bit on SwiftShader, tests/web_gpu.rs).
+      assert.ok(same >= 0.99, `GPU and CPU maps agree on only ${(100 * same).toFixed(1)}% of faces`);
     }
     assertNoErrors(page);
     await page.close();
