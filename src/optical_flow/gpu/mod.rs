@@ -19,7 +19,7 @@
 //! differences come only from fused multiply-adds and the GPU's division (2.5 ulp in WGSL). Measured bounds are
 //! in `tests/gpu.rs`.
 //!
-//! Entry points are `async`: natively block with [`solve_flow_gpu_blocking`] (pollster), on wasm32 await
+//! Entry points are `async`: natively block with `solve_flow_gpu_blocking` (pollster), on wasm32 await
 //! them (`wasm_bindgen_futures`).
 
 mod context;
