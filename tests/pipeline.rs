@@ -122,3 +122,29 @@ fn bad_options_are_errors() {
     assert!(MatchOptions::from_json(r#"{"channels":"nope"}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"channels":"hks","selection_levels":1}"#).is_ok());
 }
+
+#[test]
+fn flow_device_is_reported_and_every_entry_gives_the_same_result() {
+    use cubecorr::pipeline::{run_with, FlowDevice, FlowEngine};
+    let params = CreatureParams::default();
+    let rest = creature(&params, RES);
+    let (a, b) = (pose(&rest, &params, &Pose::walk()), pose(&rest, &params, &Pose::sit()));
+    let o = MatchOptions { levels: vec![16, 32], flow: FlowDevice::Cpu, ..small_options() };
+    let r = run(&a, &b, &o, &Progress::none()).expect("run");
+    assert_eq!(r.report.flow_device, "cpu");
+    assert_eq!(r.report.flow_solves.0, 0);
+    assert!(r.report.flow_solves.1 > 0);
+    assert!(r.report.flow_notices.is_empty(), "{:?}", r.report.flow_notices);
+    // The synchronous driver on an explicit CPU engine is the same pipeline.
+    let mut engine = FlowEngine::cpu();
+    let again = run_with(&a, &b, &o, &mut engine, &Progress::none()).expect("run_with");
+    assert_eq!(again.forward_vertices, r.forward_vertices);
+    assert_eq!(engine.solves(), r.report.flow_solves);
+    // `auto` never fails: it runs the flow somewhere and says where.
+    let auto = run(&a, &b, &MatchOptions { flow: FlowDevice::Auto, ..o }, &Progress::none()).expect("auto");
+    println!("auto: device {}, adapter {:?}, notices {:?}", auto.report.flow_device, auto.report.flow_adapter, auto.report.flow_notices);
+    assert!(auto.report.flow_device == "cpu" || auto.report.flow_device == "gpu");
+    if auto.report.flow_device == "cpu" {
+        assert!(!auto.report.flow_notices.is_empty(), "auto on the CPU must say why");
+    }
+}
