@@ -63,7 +63,9 @@ pub struct MatchOptions {
     pub flow: FlowDevice,
     /// Image size per registration level, coarse to fine, pixels per side. Default `[16, 32, 64, 128]`.
     pub levels: Vec<usize>,
-    /// Horn-Schunck smoothness alpha (normalised signal units per pixel). Default 0.5.
+    /// Horn-Schunck smoothness alpha (normalised signal units per pixel). Default 1.0 (measured with the
+    /// 0.1 sphere distortion below, mean NGE: cat-01->05 0.048 vs 0.050 at 0.5, lion-01->05 0.041 vs 0.046,
+    /// lion-03->07 0.066; docs/registration.md section 5).
     pub alpha: f32,
     /// Flow solves per level (each followed by advection and re-sampling). Default 6.
     pub solves_per_level: usize,
@@ -100,6 +102,13 @@ pub struct MatchOptions {
     pub selection_levels: usize,
     /// How registration and alignment channels are made from the HKS. Default `log_hks`.
     pub channels: ChannelKind,
+    /// Area distortion (standard deviation over faces of the log area ratio, dimensionless) down to which the
+    /// sphere map's authalic stage runs before registration ([`crate::sphere::AuthalicOptions`]'s
+    /// `distortion_target`). Default 0.1, half the sphere map's own default: the flow converges much better
+    /// on more evenly spread signals (mean NGE cat-01->05 0.080 -> 0.048, lion-03->07 0.077 -> 0.066 at
+    /// alpha 1; docs/registration.md section 5), at about 0.2-1 s more per mesh. 0 runs the authalic stage to
+    /// its other stopping rules.
+    pub sphere_distortion: f64,
 }
 
 impl Default for MatchOptions {
@@ -110,7 +119,7 @@ impl Default for MatchOptions {
             grid: Grid::Cube,
             flow: FlowDevice::Auto,
             levels: reg.levels,
-            alpha: reg.alpha[0],
+            alpha: 1.0,
             solves_per_level: reg.solves_per_level,
             hks_eigenpairs: 100,
             hks_times: vec![0.0625, 0.03, 0.015, 0.0075],
@@ -124,6 +133,7 @@ impl Default for MatchOptions {
             channel_weights: Vec::new(),
             selection_levels: 2,
             channels: ChannelKind::default(),
+            sphere_distortion: 0.1,
         }
     }
 }
@@ -171,6 +181,9 @@ impl MatchOptions {
         if self.alpha_per_level.iter().any(|a| !(a.is_finite() && *a > 0.0)) {
             return bad("alpha_per_level", "every value must be positive".into());
         }
+        if !(self.sphere_distortion.is_finite() && self.sphere_distortion >= 0.0) {
+            return bad("sphere_distortion", format!("must be finite and >= 0, got {}", self.sphere_distortion));
+        }
         if !(self.max_step.is_finite() && self.max_step > 0.0) {
             return bad("max_step", format!("must be positive, got {}", self.max_step));
         }
@@ -183,6 +196,14 @@ impl MatchOptions {
             }
         }
         Ok(())
+    }
+
+    /// The sphere-map options of [`prepare`]: the defaults with the authalic stage run down to
+    /// [`MatchOptions::sphere_distortion`].
+    pub fn sphere_map_options(&self) -> SphereMapOptions {
+        let mut o = SphereMapOptions::default();
+        o.authalic_options.distortion_target = self.sphere_distortion;
+        o
     }
 
     /// The optical-flow options these match options stand for (the other registration options at their
@@ -428,7 +449,7 @@ pub fn prepare(mesh: &TriMesh, options: &MatchOptions, progress: &Progress) -> R
     options.check()?;
     validate(mesh)?;
     let mut timer = StageTimer::start();
-    let sphere = sphere_map(mesh, &SphereMapOptions::default(), progress)?;
+    let sphere = sphere_map(mesh, &options.sphere_map_options(), progress)?;
     timer.mark("sphere");
     let hks_opts = HksOptions { k: options.hks_eigenpairs, times: options.hks_times.clone(), ..HksOptions::default() };
     let solver = HksSolver::new(mesh, &hks_opts, progress)?;
