@@ -1,7 +1,7 @@
 //! Reading and writing mesh files from and to bytes.
 //!
-//! The browser hands us bytes, so every reader takes `&[u8]`; [`read_mesh_file`] is a native-only
-//! convenience. Supported formats ([`Format`]):
+//! The browser hands us bytes, so every reader takes `&[u8]`; `read_mesh_file` (native only) is a
+//! convenience that reads a path. Supported formats ([`Format`]):
 //!
 //! | format | read | write |
 //! |---|---|---|
