@@ -181,37 +181,6 @@ fn bench_align_generated() {
     println!("  20 random rotations, error of best candidate: grid only mean {gm:.3} deg max {gx:.3} deg; refined mean {em:.4} deg, median {emed:.4} deg, max {ex:.4} deg");
 }
 
-/// Least-squares rotation R minimising sum |R a_i - b_i|^2 (Kabsch, via the quaternion eigenproblem solved by
-/// power iteration on a shifted 4x4 matrix).
-fn kabsch(a: &[Vec3], b: &[Vec3]) -> Mat3 {
-    let mut m = [[0.0f64; 3]; 3];
-    for (p, q) in a.iter().zip(b) {
-        for i in 0..3 {
-            for k in 0..3 {
-                m[i][k] += p[i] * q[k];
-            }
-        }
-    }
-    let (sxx, sxy, sxz, syx, syy, syz, szx, szy, szz) =
-        (m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2]);
-    let n = [
-        [sxx + syy + szz, syz - szy, szx - sxz, sxy - syx],
-        [syz - szy, sxx - syy - szz, sxy + syx, szx + sxz],
-        [szx - sxz, sxy + syx, -sxx + syy - szz, syz + szy],
-        [sxy - syx, szx + sxz, syz + szy, -sxx - syy + szz],
-    ];
-    let shift: f64 = n.iter().map(|r| r.iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max);
-    let mut q = [1.0, 0.1, 0.2, 0.3];
-    for _ in 0..5000 {
-        let mut nq = [0.0; 4];
-        for i in 0..4 {
-            nq[i] = shift * q[i] + (0..4).map(|k| n[i][k] * q[k]).sum::<f64>();
-        }
-        let len = nq.iter().map(|v| v * v).sum::<f64>().sqrt();
-        q = nq.map(|v| v / len);
-    }
-    Mat3::from_quat(glam::DQuat::from_xyzw(q[1], q[2], q[3], q[0]).normalize())
-}
 
 /// What `cubecorr align` computes for one mesh: its sphere (default [`cubecorr::sphere::SphereMapOptions`]) and
 /// the registration channels of the default HKS times ([`cubecorr::pipeline::hks_channels`]), of which the CLI
@@ -294,7 +263,7 @@ fn bench_rotated_copies(label: &str, path: &str, seed: u64) {
         t_align.push(t.elapsed().as_secs_f64());
         let e = rotation_angle_between(c[0].rotation, r).to_degrees();
         // Sphere-map equivariance: least-squares rotation from sphere(M) to sphere(R(M)) against R.
-        let k = kabsch(&s0, &s1);
+        let k = cubecorr::align::least_squares_rotation(&s0, &s1);
         let rms = (s0.iter().zip(&s1).map(|(a, b)| (r * *a - *b).length_squared()).sum::<f64>() / s0.len() as f64).sqrt();
         sm_angle.push(rotation_angle_between(k, r).to_degrees());
         sm_rms.push(rms);
@@ -343,7 +312,7 @@ fn bench_pose_pair(a: &str, b: &str) {
         println!("  {a} -> {b}: sphere map / HKS failed");
         return;
     };
-    let reference = kabsch(&sa, &sb);
+    let reference = cubecorr::align::least_squares_rotation(&sa, &sb);
     let rms = (sa.iter().zip(&sb).map(|(p, q)| (reference * *p - *q).length_squared()).sum::<f64>() / sa.len() as f64).sqrt();
     let t = Instant::now();
     let c = cli_align(&sa, &ma.faces, &ca, &sb, &mb.faces, &cb);

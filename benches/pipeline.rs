@@ -114,18 +114,6 @@ fn prepared(key: &str, mesh: &TriMesh, options: &MatchOptions) -> PreparedShape 
     }
 }
 
-/// Rotation `R` minimising `sum |R a_i - b_i|^2` (polar factor of `sum b_i a_i^T`, Higham iteration).
-fn kabsch(a: &[Vec3], b: &[Vec3]) -> Mat3 {
-    let mut h = Mat3::ZERO;
-    for (p, q) in a.iter().zip(b) {
-        h += Mat3::from_cols(*p * q.x, *p * q.y, *p * q.z).transpose();
-    }
-    let mut r = h * (1.0 / h.determinant().abs().cbrt().max(1e-300));
-    for _ in 0..60 {
-        r = (r + r.inverse().transpose()) * 0.5;
-    }
-    r
-}
 
 struct Nge {
     all: ErrorSummary,
@@ -193,7 +181,7 @@ fn diag(pair: &str, options: &MatchOptions) {
     let src = prepared(&format!("{pair}-a"), &a, options);
     let tgt = prepared(&format!("{pair}-b"), &b, options);
     let ev = Evaluator::new(&b);
-    let ideal = kabsch(&src.sphere, &tgt.sphere);
+    let ideal = cubecorr::align::least_squares_rotation(&src.sphere, &tgt.sphere);
     let resid_ideal: f64 =
         src.sphere.iter().zip(&tgt.sphere).map(|(p, q)| (ideal * *p).angle_between(*q).to_degrees()).sum::<f64>() / a.vertex_count() as f64;
     println!("ideal rotation: angle {:.2} deg, mean angular residual of corresponding vertices {:.2} deg", align::axis_angle(ideal).1.to_degrees(), resid_ideal);

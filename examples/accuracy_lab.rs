@@ -15,7 +15,6 @@ use std::time::Instant;
 use cubecorr::eval::{border_sources_on_target, GroundTruth, HeatGeodesics, HeatOptions, SEED_BORDER_MARGIN};
 use cubecorr::evaluate::evaluate_forward_with;
 use cubecorr::hks::{HksOptions, HksSolver};
-use cubecorr::math::{Mat3, Vec3};
 use cubecorr::mesh::io::{read_mesh_file, ReadOptions};
 use cubecorr::pipeline::{hks_channels_with, match_prepared, MatchOptions, PreparedShape};
 use cubecorr::sphere::{sphere_map, SphereMapOptions};
@@ -44,18 +43,6 @@ fn merge(base: &mut Value, over: &Value) {
     }
 }
 
-/// Rotation `R` minimising `sum |R a_i - b_i|^2` (polar factor, Higham iteration).
-fn kabsch(a: &[Vec3], b: &[Vec3]) -> Mat3 {
-    let mut h = Mat3::ZERO;
-    for (p, q) in a.iter().zip(b) {
-        h += Mat3::from_cols(*p * q.x, *p * q.y, *p * q.z).transpose();
-    }
-    let mut r = h * (1.0 / h.determinant().abs().cbrt().max(1e-300));
-    for _ in 0..60 {
-        r = (r + r.inverse().transpose()) * 0.5;
-    }
-    r
-}
 
 fn env_list(name: &str) -> Vec<Value> {
     match std::env::var(name) {
@@ -86,7 +73,7 @@ fn main() {
             let ss = sphere_map(&src, &sopts, &Progress::none()).expect("sphere");
             let st = sphere_map(&tgt, &sopts, &Progress::none()).expect("sphere");
             let ts = t.elapsed().as_secs_f64() / 2.0;
-            let r = kabsch(&ss.positions, &st.positions);
+            let r = cubecorr::align::least_squares_rotation(&ss.positions, &st.positions);
             let ang: Vec<f64> = ss.positions.iter().zip(&st.positions).map(|(p, q)| (r * *p).angle_between(*q).to_degrees()).collect();
             let mean_ang = ang.iter().sum::<f64>() / ang.len() as f64;
             let mut sorted = ang.clone();

@@ -25,11 +25,14 @@
 //! P. J. Kostelec, D. N. Rockmore, "FFTs on the rotation group", J. Fourier Anal. Appl. 14 (2008);
 //! J. R. Driscoll, D. M. Healy, Adv. Appl. Math. 15 (1994); Lee & Kazhdan, CGF 38(5) 2019 (stage defaults).
 
+pub mod least_squares;
 pub mod refine;
 pub mod sampling;
 pub mod so3_correlation;
 pub mod spherical_harmonics;
 pub mod wigner;
+
+pub use least_squares::least_squares_rotation;
 
 pub use sampling::sample_equiangular;
 pub use so3_correlation::{correlation_at, CorrelationEvaluator, euler_zyz_to_matrix, matrix_to_euler_zyz, so3_correlation_grid, So3Grid};
