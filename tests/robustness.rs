@@ -457,50 +457,35 @@ fn hard_meshes_are_valid_inputs() {
     }
 }
 
-#[test]
-fn sphere_map_on_slivers_and_near_duplicates() {
-    let failures: Vec<String> = hard_meshes()
+/// Sphere-maps the hard meshes whose names start with one of `prefixes`; returns one line per mesh that failed
+/// the property of [`check_sphere_map`] or was refused. Since the Tutte fallback of `sphere_map`
+/// (src/sphere/tutte.rs) no hard mesh may be refused.
+fn sphere_map_problems(prefixes: &[&str]) -> Vec<String> {
+    hard_meshes()
         .into_iter()
-        .filter(|(n, _)| n.starts_with("slivers") || n.starts_with("near-duplicate"))
-        .filter_map(|(n, m)| match check_sphere_map(n, &m) {
-            Ok(s) => {
-                println!("{s}");
-                None
-            }
-            Err(e) => Some(e),
-        })
-        .collect();
-    assert!(failures.is_empty(), "{failures:#?}");
-}
-
-/// Since the Tutte fallback of `sphere_map` (src/sphere/tutte.rs), every hard mesh maps (none is refused).
-#[test]
-fn sphere_map_maps_needles_and_uneven_sizes_without_refusing() {
-    let refused: Vec<String> = hard_meshes()
-        .into_iter()
+        .filter(|(n, _)| prefixes.iter().any(|p| n.starts_with(p)))
         .filter_map(|(n, m)| match check_sphere_map(n, &m) {
             Ok(s) if s.contains("refused") => Some(s),
-            Ok(_) => None,
-            Err(e) => Some(e),
-        })
-        .collect();
-    assert!(refused.is_empty(), "{refused:#?}");
-}
-
-#[test]
-fn sphere_map_on_stl_needles_and_uneven_sizes() {
-    let failures: Vec<String> = hard_meshes()
-        .into_iter()
-        .filter(|(n, _)| n.starts_with("STL") || n.starts_with("uneven"))
-        .filter_map(|(n, m)| match check_sphere_map(n, &m) {
             Ok(s) => {
                 println!("{s}");
                 None
             }
             Err(e) => Some(e),
         })
-        .collect();
-    assert!(failures.is_empty(), "{failures:#?}");
+        .collect()
+}
+
+#[test]
+fn sphere_map_on_slivers_and_near_duplicates() {
+    let problems = sphere_map_problems(&["slivers", "near-duplicate"]);
+    assert!(problems.is_empty(), "{problems:#?}");
+}
+
+/// Together with the test above this covers every mesh of `hard_meshes` (each is mapped once).
+#[test]
+fn sphere_map_maps_stl_needles_and_uneven_sizes_without_refusing() {
+    let problems = sphere_map_problems(&["STL", "uneven"]);
+    assert!(problems.is_empty(), "{problems:#?}");
 }
 
 // ---------------------------------------------------------------------------------------------------------
