@@ -4,7 +4,8 @@
 use serde::Serialize;
 
 use crate::eval::{
-    cqc_curve, evaluate_point_map, summarize, ErrorSummary, GroundTruth, HeatGeodesics, HeatOptions, CQC_MAX_R,
+    cqc_curve, evaluate_point_map, summarize, ErrorSummary, GeodesicSolver, GroundTruth, HeatGeodesics, HeatOptions,
+    CQC_MAX_R,
 };
 use crate::nearest_point::SurfacePoint;
 use crate::{Progress, Result, TriMesh};
@@ -48,13 +49,14 @@ pub fn evaluate_forward(
 }
 
 /// [`evaluate_forward`] with a prefactored geodesic solver of `target` (for evaluating many maps onto one
-/// target).
+/// target): a [`HeatGeodesics`], or a [`crate::eval::DistanceTable`] of its fields at the ground truth's target
+/// vertices.
 ///
 /// # Errors
 /// As [`evaluate_forward`].
-pub fn evaluate_forward_with(
+pub fn evaluate_forward_with<G: GeodesicSolver + ?Sized>(
     target: &TriMesh,
-    geo: &HeatGeodesics,
+    geo: &G,
     forward: &[SurfacePoint],
     border: &[bool],
     truth: &GroundTruth,
@@ -72,6 +74,9 @@ pub fn evaluate_forward_with(
         cqc_all: cqc_curve(&errs.errors, CQC_MAX_R, CQC_SAMPLES),
         cqc_border: cqc_curve(&border_errors, CQC_MAX_R, CQC_SAMPLES),
         per_vertex,
-        geodesics: "heat method (Crane et al. 2013), t = mean edge length^2; about 1% mean relative error",
+        geodesics: match geo.method_name() {
+            "heat method" => "heat method (Crane et al. 2013), t = mean edge length^2; about 1% mean relative error",
+            other => other,
+        },
     })
 }

@@ -4,7 +4,8 @@
 //! - [`HeatGeodesics`]: heat-method geodesic distances (about 1% mean relative error at `t = h^2`);
 //!   [`FastMarchingGeodesics`] / [`fast_marching_distances`] (first-order fast marching, more accurate near the
 //!   source) and [`dijkstra_distances`] (edge paths) need no linear solver; any [`GeodesicSolver`] drives the
-//!   error functions;
+//!   error functions; [`DistanceTable`] keeps the fields of a fixed source set, to evaluate many maps onto one
+//!   target with one set of solves;
 //! - [`normalized_geodesic_errors`], [`evaluate_vertex_map`], [`evaluate_point_map`]: NGE per match against a
 //!   [`GroundTruth`] (identity or `.vts` pairs);
 //! - [`summarize`], [`cqc_curve`], [`cqc_csv`], [`cqc_svg`]: statistics and plots;
@@ -29,6 +30,7 @@
 
 mod border;
 mod cqc;
+mod distance_table;
 mod geodesic;
 mod geodesic_error;
 mod graph_geodesic;
@@ -36,6 +38,7 @@ mod nid;
 
 pub use border::{border_sources_on_target, border_vertices, is_border_position, sphere_angles, SEED_BORDER_MARGIN};
 pub use cqc::{cqc_csv, cqc_curve, cqc_svg, summarize, ErrorSummary, CQC_MAX_R};
+pub use distance_table::DistanceTable;
 pub use geodesic::{GeodesicSolver, HeatGeodesics, HeatOptions};
 pub use geodesic_error::{
     evaluate_point_map, evaluate_vertex_map, normalized_geodesic_errors, normalized_geodesic_errors_at_points,

@@ -4,12 +4,16 @@
 //! Sumner: all ordered pairs of poses 01-09 per animal (72 per animal; identity ground truth). TOSCA-5k:
 //! `test_pairs.txt` (ground truth from `corres/NAME.vts`); pairs with a mesh that is not a closed genus-zero
 //! manifold (victoria10) are reported as skipped with the reason.
+//!
+//! Pairs run grouped by target: the target's heat-method distance fields at its ground-truth vertices are
+//! computed once into a [`DistanceTable`] and serve every source and grid matched onto it (the tables list the
+//! pairs in their usual order).
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use cubecorr::eval::{GroundTruth, HeatGeodesics, HeatOptions};
+use cubecorr::eval::{DistanceTable, GroundTruth, HeatGeodesics, HeatOptions};
 use cubecorr::evaluate::evaluate_forward_with;
 use cubecorr::pipeline::{match_prepared_with, prepare, FlowEngine, Grid, MatchOptions, PreparedShape};
 use cubecorr::{Progress, Result, TriMesh};
@@ -137,7 +141,10 @@ struct Row {
     border_mean: f64,
     border_count: usize,
     cqc_05: f64,
+    /// Match time: both shapes' preparation (sphere map, HKS) plus alignment and registration.
     seconds: f64,
+    /// Evaluation time (building the target's distance table, when this pair is the first onto it).
+    eval_seconds: f64,
 }
 
 pub fn run(args: Args) -> Result<i32> {
@@ -156,10 +163,14 @@ pub fn run(args: Args) -> Result<i32> {
     let list = pairs(&args)?;
     eprintln!("bench: {} pairs x {} grids", list.len(), grids.len());
     let mut prepared: BTreeMap<PathBuf, std::result::Result<PreparedShape, String>> = BTreeMap::new();
-    let mut geodesics: BTreeMap<PathBuf, HeatGeodesics> = BTreeMap::new();
-    let mut rows = Vec::new();
+    let mut table: Option<(PathBuf, DistanceTable)> = None;
+    // Run order: grouped by target (stable), so one distance table serves every pair onto it.
+    let mut order: Vec<usize> = (0..list.len()).collect();
+    order.sort_by(|&a, &b| list[a].target.cmp(&list[b].target));
+    let mut rows: Vec<(usize, Row)> = Vec::new();
     std::fs::create_dir_all(&args.output)?;
-    for (pi, pair) in list.iter().enumerate() {
+    for (done, &pi) in order.iter().enumerate() {
+        let pair = &list[pi];
         for p in [&pair.source, &pair.target] {
             if !prepared.contains_key(p) {
                 let r = load(p).and_then(|l| prepare(&l.mesh, &base, &Progress::none())).map_err(|e| e.to_string());
@@ -175,7 +186,7 @@ pub fn run(args: Args) -> Result<i32> {
                 ..Row::default()
             };
             let notices_before = engine.notices().len();
-            let outcome = run_pair(pair, *grid, &base, &mut engine, &prepared, &mut geodesics);
+            let outcome = run_pair(pair, *grid, &base, &mut engine, &prepared, &mut table);
             print_flow_notices(&engine.notices()[notices_before..]);
             match outcome {
                 Ok(r) => row = Row { category: row.category, source: row.source, target: row.target, grid: gname, ..r },
@@ -183,18 +194,28 @@ pub fn run(args: Args) -> Result<i32> {
             }
             eprintln!(
                 "[{}/{}] {} {} -> {} ({}): {}",
-                pi + 1,
+                done + 1,
                 list.len(),
                 row.category,
                 row.source,
                 row.target,
                 gname,
-                if row.status.is_empty() { format!("mean {:.4} p95 {:.4} border {:.4} in {:.2} s", row.mean, row.p95, row.border_mean, row.seconds) } else { row.status.clone() }
+                if row.status.is_empty() {
+                    format!(
+                        "mean {:.4} p95 {:.4} border {:.4} in {:.2} s (+ {:.2} s evaluation)",
+                        row.mean, row.p95, row.border_mean, row.seconds, row.eval_seconds
+                    )
+                } else {
+                    row.status.clone()
+                }
             );
-            rows.push(row);
+            rows.push((pi, row));
         }
-        write_tables(&args.output, &rows)?;
+        rows.sort_by_key(|(i, _)| *i);
+        let sorted: Vec<Row> = rows.iter().map(|(_, r)| r.clone()).collect();
+        write_tables(&args.output, &sorted)?;
     }
+    let rows: Vec<Row> = rows.into_iter().map(|(_, r)| r).collect();
     write_tables(&args.output, &rows)?;
     println!("{}", std::fs::read_to_string(args.output.join("results.md"))?);
     Ok(0)
@@ -206,7 +227,7 @@ fn run_pair(
     base: &MatchOptions,
     engine: &mut FlowEngine,
     prepared: &BTreeMap<PathBuf, std::result::Result<PreparedShape, String>>,
-    geodesics: &mut BTreeMap<PathBuf, HeatGeodesics>,
+    table: &mut Option<(PathBuf, DistanceTable)>,
 ) -> std::result::Result<Row, String> {
     let src = prepared[&pair.source].as_ref().map_err(|e| format!("{}: {e}", pair.source.display()))?;
     let tgt = prepared[&pair.target].as_ref().map_err(|e| format!("{}: {e}", pair.target.display()))?;
@@ -222,12 +243,17 @@ fn run_pair(
         }
     };
     let target_mesh: &TriMesh = &tgt.mesh;
-    if !geodesics.contains_key(&pair.target) {
-        let g = HeatGeodesics::new(target_mesh, &HeatOptions::default()).map_err(|e| e.to_string())?;
-        geodesics.insert(pair.target.clone(), g);
+    let (_, needed) = truth.resolve(result.forward.len(), target_mesh.vertex_count()).map_err(|e| e.to_string())?;
+    let reusable = matches!(table, Some((p, t)) if *p == pair.target && t.covers(&needed));
+    if !reusable {
+        *table = None; // free the previous target's table before building the next
+        let heat = HeatGeodesics::new(target_mesh, &HeatOptions::default()).map_err(|e| e.to_string())?;
+        let t = DistanceTable::new(&heat, &needed, &Progress::none()).map_err(|e| e.to_string())?;
+        *table = Some((pair.target.clone(), t));
     }
-    let e = evaluate_forward_with(target_mesh, &geodesics[&pair.target], &result.forward, &border_flags(&result.target_sphere_initial, &truth, result.forward.len()).map_err(|e| e.to_string())?, &truth, &Progress::none())
-        .map_err(|e| e.to_string())?;
+    let Some((_, geo)) = table.as_ref() else { return Err("no distance table".into()) };
+    let border = border_flags(&result.target_sphere_initial, &truth, result.forward.len()).map_err(|e| e.to_string())?;
+    let e = evaluate_forward_with(target_mesh, geo, &result.forward, &border, &truth, &Progress::none()).map_err(|e| e.to_string())?;
     Ok(Row {
         status: String::new(),
         mean: e.all.mean,
@@ -238,17 +264,18 @@ fn run_pair(
         border_count: e.border.count,
         cqc_05: e.all.cqc_05,
         seconds,
+        eval_seconds: clock.lap(),
         ..Row::default()
     })
 }
 
 fn write_tables(dir: &Path, rows: &[Row]) -> Result<()> {
-    let mut csv = String::from("category,source,target,grid,status,mean,median,p95,p99,border_mean,border_count,cqc_05,seconds\n");
+    let mut csv = String::from("category,source,target,grid,status,mean,median,p95,p99,border_mean,border_count,cqc_05,seconds,eval_seconds\n");
     for r in rows {
         let _ = writeln!(
             csv,
-            "{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.4},{:.3}",
-            r.category, r.source, r.target, r.grid, if r.status.is_empty() { "ok" } else { &r.status }, r.mean, r.median, r.p95, r.p99, r.border_mean, r.border_count, r.cqc_05, r.seconds
+            "{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.4},{:.3},{:.3}",
+            r.category, r.source, r.target, r.grid, if r.status.is_empty() { "ok" } else { &r.status }, r.mean, r.median, r.p95, r.p99, r.border_mean, r.border_count, r.cqc_05, r.seconds, r.eval_seconds
         );
     }
     std::fs::write(dir.join("results.csv"), csv)?;
