@@ -2,16 +2,32 @@
 //! (7207 vertices), on the unit-area centred mesh, consistent and lumped mass; plus the HKS evaluation.
 //!
 //! Run: `cargo bench --bench eigen`. Reads `../shared/data/sumner/cat-01.obj` (skips when absent).
-//! Prints wall time of assembly + factorisation + Lanczos, restarts, deflation rounds, shifted solves and the
-//! largest true relative residual.
+//! Prints wall time of assembly + factorisation + Lanczos (best of 3), a per-phase breakdown of the best
+//! run (assembly of `S` and `M`; assembly and sparse Cholesky of `S - sigma M` with the default shift, timed
+//! separately; the rest is Lanczos + Rayleigh quotients), restarts, deflation rounds, shifted solves and the
+//! largest true relative residual. `EIGEN_BENCH_QUICK=1` runs only the default Krylov size and skips HKS.
 
 use std::time::Instant;
 
 use cubecorr::hks::{HksOptions, HksSolver};
 use cubecorr::mesh::io::{read_mesh_file, ReadOptions};
-use cubecorr::operators::eigen::{smallest_eigenpairs, EigenOptions};
-use cubecorr::operators::{cotan_stiffness, mass_matrix, MassKind};
+use cubecorr::operators::eigen::{smallest_eigenpairs, EigenOptions, DEFAULT_SHIFT_REL};
+use cubecorr::operators::{cotan_stiffness, mass_matrix, MassKind, SparseCholesky};
 use cubecorr::Progress;
+use nalgebra_sparse::CscMatrix;
+
+/// Time of assembling `S - sigma M` (default shift) and factoring it, as the solver does internally.
+fn factor_time(s: &CscMatrix<f64>, m: &CscMatrix<f64>) -> (f64, f64) {
+    let area: f64 = m.values().iter().sum();
+    let sigma = -DEFAULT_SHIFT_REL * 4.0 * std::f64::consts::PI / area;
+    let t0 = Instant::now();
+    let a = s + &(m * (-sigma));
+    let t1 = Instant::now();
+    let chol = SparseCholesky::new(&a).expect("factor");
+    let t2 = Instant::now();
+    std::hint::black_box(chol.dim());
+    ((t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64())
+}
 
 fn main() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/sumner/cat-01.obj");
@@ -19,23 +35,36 @@ fn main() {
         println!("eigen bench: {path} not found, skipping");
         return;
     }
+    let quick = std::env::var("EIGEN_BENCH_QUICK").is_ok_and(|v| v == "1");
     let loaded = read_mesh_file(std::path::Path::new(path), &ReadOptions::default()).expect("read cat-01");
     let (mesh, _) = loaded.mesh.normalized_unit_area();
     println!("cat-01: {} vertices, {} faces (unit area)", mesh.vertex_count(), mesh.face_count());
     let k = 200;
+    let krylovs: &[Option<usize>] = if quick { &[None] } else { &[None, Some(k + 100)] };
     for kind in [MassKind::Consistent, MassKind::Lumped] {
-        for krylov in [None, Some(k + 100)] {
+        for &krylov in krylovs {
             let mut best = f64::MAX;
+            let mut best_assembly = 0.0;
             let mut last = None;
             for _ in 0..3 {
                 let t0 = Instant::now();
                 let s = cotan_stiffness(&mesh);
                 let m = mass_matrix(&mesh, kind);
+                let t1 = Instant::now();
                 let pairs = smallest_eigenpairs(&s, &m, &EigenOptions { k, krylov_dim: krylov, ..Default::default() })
                     .expect("eigensolver");
-                best = best.min(t0.elapsed().as_secs_f64());
+                let total = t0.elapsed().as_secs_f64();
+                if total < best {
+                    best = total;
+                    best_assembly = (t1 - t0).as_secs_f64();
+                }
                 last = Some(pairs);
             }
+            let (shifted, factor) = {
+                let s = cotan_stiffness(&mesh);
+                let m = mass_matrix(&mesh, kind);
+                (0..3).map(|_| factor_time(&s, &m)).fold((f64::MAX, f64::MAX), |a, b| (a.0.min(b.0), a.1.min(b.1)))
+            };
             let p = last.unwrap();
             println!(
                 "{kind:?} k = {k}, krylov {}: best of 3 {:.3} s; restarts {}, deflation rounds {}, solves {}, \
@@ -49,7 +78,17 @@ fn main() {
                 p.values[1],
                 p.values[k - 1]
             );
+            println!(
+                "    phases: assembly S, M {:.3} s; S - sigma M {:.3} s; Cholesky {:.3} s; Lanczos + finish {:.3} s",
+                best_assembly,
+                shifted,
+                factor,
+                best - best_assembly - shifted - factor
+            );
         }
+    }
+    if quick {
+        return;
     }
     let t0 = Instant::now();
     let opts = HksOptions::default();

@@ -548,6 +548,45 @@ fn tridiagonal_ql(d: &mut [f64], e: &mut [f64], z: &mut [f64], n: usize) -> Resu
     Ok(())
 }
 
+/// All eigenpairs of the projected symmetric `n x n` matrix `a` (column-major; the lower triangle is read)
+/// for the Lanczos iteration: faer's blocked Householder tridiagonalisation and divide-and-conquer
+/// tridiagonal solver, run sequentially (`Par::Seq`, deterministic; same code natively and on wasm).
+/// Returns `(values, vectors)` as [`symmetric_eigen`]: ascending, orthonormal columns.
+fn projected_eigen(a: &[f64], n: usize) -> Result<(Vec<f64>, Vec<f64>)> {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::linalg::evd::{self_adjoint_evd, self_adjoint_evd_scratch, ComputeEigenvectors};
+    if a.iter().any(|x| !x.is_finite()) {
+        return Err(NumericalError::Diverged {
+            stage: "dense symmetric eigensolver",
+            message: "non-finite matrix entry".into(),
+        }
+        .into());
+    }
+    let mut values = vec![0.0; n];
+    let mut vectors = vec![0.0; n * n];
+    if n == 0 {
+        return Ok((values, vectors));
+    }
+    let req = self_adjoint_evd_scratch::<f64>(n, ComputeEigenvectors::Yes, Par::Seq, Default::default());
+    let mut mem = MemBuffer::try_new(req).map_err(|_| NumericalError::Diverged {
+        stage: "dense symmetric eigensolver",
+        message: "out of memory for the workspace".into(),
+    })?;
+    let res = self_adjoint_evd(
+        MatRef::from_column_major_slice(a, n, n),
+        faer::ColMut::from_slice_mut(&mut values).as_diagonal_mut(),
+        Some(MatMut::from_column_major_slice_mut(&mut vectors, n, n)),
+        Par::Seq,
+        MemStack::new(&mut mem),
+        Default::default(),
+    );
+    if res.is_err() {
+        // The divide-and-conquer path did not converge (not observed): fall back to implicit QL.
+        return symmetric_eigen(a, n);
+    }
+    Ok((values, vectors))
+}
+
 // ---------------------------------------------------------------------------------------------------------
 // Shift-invert Lanczos with full reorthogonalisation and thick restart.
 
@@ -843,7 +882,7 @@ fn thick_restart_run<O: ShiftInvertOperator + ?Sized>(
         } else {
             (0..size).flat_map(|c| h[c * m..c * m + size].iter().copied()).collect()
         };
-        let (vals, vecs) = symmetric_eigen(&hs, size)?;
+        let (vals, vecs) = projected_eigen(&hs, size)?;
         let order: Vec<usize> = (0..size).rev().collect();
         let resid: Vec<f64> = order.iter().map(|&c| (beta_m * vecs[c * size + size - 1]).abs()).collect();
         let theta: Vec<f64> = order.iter().map(|&c| vals[c]).collect();
@@ -1270,7 +1309,7 @@ fn block_run<O: ShiftInvertOperator + ?Sized>(
                 hs[c * m + r] = 0.5 * (h[c * m + r] + h[r * m + c]);
             }
         }
-        let (vals, vecs) = symmetric_eigen(&hs, m)?;
+        let (vals, vecs) = projected_eigen(&hs, m)?;
         let order: Vec<usize> = (0..m).rev().collect();
         // Residual coupling s_i = B y_i[m-b..m] (b entries per Ritz vector).
         let coupling = |c: usize| -> Vec<f64> {
