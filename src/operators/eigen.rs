@@ -1023,37 +1023,49 @@ fn block_layout(n: usize, nev: usize, m: usize) -> Option<(usize, usize)> {
 }
 
 /// `C = V^T X` for the first `cols` columns of the column-major basis `v` (`n` rows) and the block `x`
-/// (`n x LANCZOS_BLOCK`); `c` is column-major `cols x LANCZOS_BLOCK`. Each basis column is read once and
-/// dotted with all block columns (eight-lane accumulators the compiler vectorises); sequential and
-/// deterministic.
+/// (`n x LANCZOS_BLOCK`); `c` is column-major `cols x LANCZOS_BLOCK`. Row panels of [`GS_PANEL`] rows keep
+/// the panel of `X` in L1 cache while the basis streams through once; within a panel each basis column is
+/// dotted with all block columns (eight-lane accumulators the compiler vectorises) and the panel sums are
+/// added to `C` in panel order. Sequential and deterministic.
 #[inline(always)]
 fn block_tmul_generic(v: &[f64], n: usize, cols: usize, x: &[f64], c: &mut [f64]) {
     const B: usize = LANCZOS_BLOCK;
     const L: usize = 8;
-    let full = n / L * L;
-    for j in 0..cols {
-        let vj = &v[j * n..(j + 1) * n];
-        let mut acc = [[0.0f64; L]; B];
-        let mut r = 0;
-        while r < full {
-            let vv: &[f64; L] = vj[r..r + L].try_into().unwrap();
-            for (q, aq) in acc.iter_mut().enumerate() {
-                let xq: &[f64; L] = x[q * n + r..q * n + r + L].try_into().unwrap();
-                for l in 0..L {
-                    aq[l] += vv[l] * xq[l];
+    c[..cols * B].iter_mut().for_each(|t| *t = 0.0);
+    let mut r0 = 0;
+    while r0 < n {
+        let rows = GS_PANEL.min(n - r0);
+        let full = rows / L * L;
+        let xs: [&[f64]; B] = std::array::from_fn(|q| &x[q * n + r0..q * n + r0 + rows]);
+        for j in 0..cols {
+            let vj = &v[j * n + r0..j * n + r0 + rows];
+            let mut acc = [[0.0f64; L]; B];
+            let mut r = 0;
+            while r < full {
+                let vv: &[f64; L] = vj[r..r + L].try_into().unwrap();
+                for (aq, xq) in acc.iter_mut().zip(&xs) {
+                    let xq: &[f64; L] = xq[r..r + L].try_into().unwrap();
+                    for l in 0..L {
+                        aq[l] += vv[l] * xq[l];
+                    }
                 }
+                r += L;
             }
-            r += L;
-        }
-        for (q, aq) in acc.iter().enumerate() {
-            let mut t = ((aq[0] + aq[4]) + (aq[1] + aq[5])) + ((aq[2] + aq[6]) + (aq[3] + aq[7]));
-            for rr in full..n {
-                t += vj[rr] * x[q * n + rr];
+            for (q, (aq, xq)) in acc.iter().zip(&xs).enumerate() {
+                let mut t = ((aq[0] + aq[4]) + (aq[1] + aq[5])) + ((aq[2] + aq[6]) + (aq[3] + aq[7]));
+                for rr in full..rows {
+                    t += vj[rr] * xq[rr];
+                }
+                c[q * cols + j] += t;
             }
-            c[q * cols + j] = t;
         }
+        r0 += rows;
     }
 }
+
+/// Row panel height of the block Gram–Schmidt kernels: `LANCZOS_BLOCK x GS_PANEL` doubles (24 KB) of the
+/// block stay in L1 cache while the basis streams through.
+const GS_PANEL: usize = 512;
 
 /// `X -= V C` for the first `cols` columns of `v` and `c` column-major `cols x LANCZOS_BLOCK`, in row
 /// panels so the block of `X` stays in L1 cache while the basis streams through once.
@@ -1084,34 +1096,145 @@ fn block_sub_generic(v: &[f64], n: usize, cols: usize, c: &[f64], x: &mut [f64])
     }
 }
 
-/// Runtime dispatch of the block kernels to AVX-512 / AVX2 code on x86-64 (natively only). No fused
-/// multiply-add is introduced (Rust never contracts `a * b + c`), and every lane performs the same
-/// operations in the same order, so all paths give bitwise identical results.
-macro_rules! dispatch_kernel {
-    ($name:ident, $generic:ident, ($($arg:ident : $ty:ty),*)) => {
-        fn $name($($arg: $ty),*) {
-            #[cfg(target_arch = "x86_64")]
-            {
-                #[target_feature(enable = "avx512f")]
-                unsafe fn wide($($arg: $ty),*) { $generic($($arg),*) }
-                #[target_feature(enable = "avx2")]
-                unsafe fn narrow($($arg: $ty),*) { $generic($($arg),*) }
-                if std::is_x86_feature_detected!("avx512f") {
-                    // SAFETY: the CPU supports the enabled feature (checked at run time).
-                    return unsafe { wide($($arg),*) };
+/// AVX (256-bit) versions of the block kernels on x86-64, selected at run time (natively only; wasm and
+/// other targets use the generic code). They perform exactly the generic kernels' operations in the same
+/// order (the eight accumulator lanes of [`block_tmul_generic`] are two 4-lane registers, reduced in the
+/// same pairing; no fused multiply-add), so every path gives bitwise identical results.
+#[cfg(target_arch = "x86_64")]
+mod simd {
+    use super::{GS_PANEL, LANCZOS_BLOCK as B};
+    use std::arch::x86_64::*;
+
+    /// [`super::block_tmul_generic`] with explicit 4-lane vectors.
+    ///
+    /// # Safety
+    /// The CPU must support AVX; slices as in the generic kernel (`v`: `n x cols`, `x`: `n x B`,
+    /// `c`: `cols x B`).
+    #[target_feature(enable = "avx")]
+    pub(super) unsafe fn block_tmul(v: &[f64], n: usize, cols: usize, x: &[f64], c: &mut [f64]) {
+        assert!(v.len() >= n * cols && x.len() >= n * B && c.len() >= cols * B);
+        c[..cols * B].iter_mut().for_each(|t| *t = 0.0);
+        let mut r0 = 0;
+        while r0 < n {
+            let rows = GS_PANEL.min(n - r0);
+            let full = rows / 8 * 8;
+            let xs: [&[f64]; B] = std::array::from_fn(|q| &x[q * n + r0..q * n + r0 + rows]);
+            for j in 0..cols {
+                let vj = &v[j * n + r0..j * n + r0 + rows];
+                let vp = vj.as_ptr();
+                let mut lo = [_mm256_setzero_pd(); B];
+                let mut hi = [_mm256_setzero_pd(); B];
+                let mut r = 0;
+                while r < full {
+                    // SAFETY: r + 8 <= full <= rows, the length of vj and of every xs[q].
+                    unsafe {
+                        let v0 = _mm256_loadu_pd(vp.add(r));
+                        let v1 = _mm256_loadu_pd(vp.add(r + 4));
+                        for q in 0..B {
+                            let xq = xs[q].as_ptr();
+                            lo[q] = _mm256_add_pd(lo[q], _mm256_mul_pd(v0, _mm256_loadu_pd(xq.add(r))));
+                            hi[q] = _mm256_add_pd(hi[q], _mm256_mul_pd(v1, _mm256_loadu_pd(xq.add(r + 4))));
+                        }
+                    }
+                    r += 8;
                 }
-                if std::is_x86_feature_detected!("avx2") {
-                    // SAFETY: as above.
-                    return unsafe { narrow($($arg),*) };
+                for q in 0..B {
+                    // Lanes (a0 + a4, a1 + a5, a2 + a6, a3 + a7), then the generic pairing.
+                    let mut a = [0.0f64; 4];
+                    // SAFETY: `a` holds 4 doubles.
+                    unsafe { _mm256_storeu_pd(a.as_mut_ptr(), _mm256_add_pd(lo[q], hi[q])) };
+                    let mut t = (a[0] + a[1]) + (a[2] + a[3]);
+                    for rr in full..rows {
+                        t += vj[rr] * xs[q][rr];
+                    }
+                    c[q * cols + j] += t;
                 }
             }
-            $generic($($arg),*)
+            r0 += rows;
         }
-    };
+    }
+
+    /// [`super::block_sub_generic`] with explicit 4-lane vectors, two basis columns per sweep over the
+    /// panel (each entry still subtracts column `j` before column `j + 1`).
+    ///
+    /// # Safety
+    /// The CPU must support AVX; slices as in the generic kernel.
+    #[target_feature(enable = "avx")]
+    pub(super) unsafe fn block_sub(v: &[f64], n: usize, cols: usize, c: &[f64], x: &mut [f64]) {
+        assert!(v.len() >= n * cols && x.len() >= n * B && c.len() >= cols * B);
+        let mut r0 = 0;
+        while r0 < n {
+            let rows = GS_PANEL.min(n - r0);
+            let full = rows / 4 * 4;
+            let base = x.as_mut_ptr();
+            // SAFETY: q * n + r0 + rows <= n * B = x.len() (asserted), so the pointers stay in bounds.
+            let xp: [*mut f64; B] = std::array::from_fn(|q| unsafe { base.add(q * n + r0) });
+            let mut j = 0;
+            while j + 2 <= cols {
+                let v0 = &v[j * n + r0..j * n + r0 + rows];
+                let v1 = &v[(j + 1) * n + r0..(j + 1) * n + r0 + rows];
+                let c0: [__m256d; B] = std::array::from_fn(|q| _mm256_set1_pd(c[q * cols + j]));
+                let c1: [__m256d; B] = std::array::from_fn(|q| _mm256_set1_pd(c[q * cols + j + 1]));
+                let mut r = 0;
+                while r < full {
+                    // SAFETY: r + 4 <= full <= rows: within v0, v1 and every panel column of x.
+                    unsafe {
+                        let a0 = _mm256_loadu_pd(v0.as_ptr().add(r));
+                        let a1 = _mm256_loadu_pd(v1.as_ptr().add(r));
+                        for q in 0..B {
+                            let p = xp[q].add(r);
+                            let t = _mm256_sub_pd(_mm256_loadu_pd(p), _mm256_mul_pd(c0[q], a0));
+                            _mm256_storeu_pd(p, _mm256_sub_pd(t, _mm256_mul_pd(c1[q], a1)));
+                        }
+                    }
+                    r += 4;
+                }
+                for rr in full..rows {
+                    for q in 0..B {
+                        // SAFETY: rr < rows.
+                        unsafe {
+                            let p = xp[q].add(rr);
+                            *p -= c[q * cols + j] * v0[rr];
+                            *p -= c[q * cols + j + 1] * v1[rr];
+                        }
+                    }
+                }
+                j += 2;
+            }
+            if j < cols {
+                let v0 = &v[j * n + r0..j * n + r0 + rows];
+                for q in 0..B {
+                    let cq = c[q * cols + j];
+                    for (rr, vv) in v0.iter().enumerate() {
+                        // SAFETY: rr < rows.
+                        unsafe { *xp[q].add(rr) -= cq * vv };
+                    }
+                }
+            }
+            r0 += rows;
+        }
+    }
 }
 
-dispatch_kernel!(block_tmul, block_tmul_generic, (v: &[f64], n: usize, cols: usize, x: &[f64], c: &mut [f64]));
-dispatch_kernel!(block_sub, block_sub_generic, (v: &[f64], n: usize, cols: usize, c: &[f64], x: &mut [f64]));
+/// `C = V^T X` (see [`block_tmul_generic`]), AVX when the CPU has it.
+fn block_tmul(v: &[f64], n: usize, cols: usize, x: &[f64], c: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx") {
+        // SAFETY: AVX is available (checked at run time).
+        return unsafe { simd::block_tmul(v, n, cols, x, c) };
+    }
+    block_tmul_generic(v, n, cols, x, c)
+}
+
+/// `X -= V C` (see [`block_sub_generic`]), AVX when the CPU has it.
+fn block_sub(v: &[f64], n: usize, cols: usize, c: &[f64], x: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx") {
+        // SAFETY: AVX is available (checked at run time).
+        return unsafe { simd::block_sub(v, n, cols, c, x) };
+    }
+    block_sub_generic(v, n, cols, c, x)
+}
 
 /// `M`-orthonormalises the `b` columns of `w` (column-major `n x b`, already `M`-orthogonal to the first
 /// `cols` columns of `v`) into columns `cols..cols + b` of `v`; returns `B` (column-major `b x b`, upper
@@ -1608,6 +1731,24 @@ mod tests {
             a[i * n + keep] *= 1e-160;
         }
         check_eigen(&a, n, 1e-12);
+    }
+
+    #[test]
+    fn block_kernels_dispatch_matches_generic_bitwise() {
+        // Row counts around the panel and vector widths, odd and even column counts.
+        for &(n, cols) in &[(7usize, 1usize), (37, 5), (513, 8), (1030, 13)] {
+            let mut rng = SplitMix64(n as u64 * 31 + cols as u64);
+            let v: Vec<f64> = (0..n * cols).map(|_| rng.next_signed()).collect();
+            let x: Vec<f64> = (0..n * LANCZOS_BLOCK).map(|_| rng.next_signed()).collect();
+            let (mut c0, mut c1) = (vec![0.0; cols * LANCZOS_BLOCK], vec![1.0; cols * LANCZOS_BLOCK]);
+            block_tmul_generic(&v, n, cols, &x, &mut c0);
+            block_tmul(&v, n, cols, &x, &mut c1);
+            assert_eq!(c0, c1, "tmul n = {n}, cols = {cols}");
+            let (mut x0, mut x1) = (x.clone(), x.clone());
+            block_sub_generic(&v, n, cols, &c0, &mut x0);
+            block_sub(&v, n, cols, &c0, &mut x1);
+            assert_eq!(x0, x1, "sub n = {n}, cols = {cols}");
+        }
     }
 
     #[test]
