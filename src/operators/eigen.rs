@@ -1237,9 +1237,14 @@ fn block_sub(v: &[f64], n: usize, cols: usize, c: &[f64], x: &mut [f64]) {
 }
 
 /// `M`-orthonormalises the `b` columns of `w` (column-major `n x b`, already `M`-orthogonal to the first
-/// `cols` columns of `v`) into columns `cols..cols + b` of `v`; returns `B` (column-major `b x b`, upper
-/// triangular) with `W = Q B`. Columns that are (numerically) dependent get a zero diagonal in `B` and are
+/// `cols` columns of `v`) into columns `cols..cols + b` of `v`, and writes their `M` products into `mq`
+/// (`n x b`); returns `B` (column-major `b x b`, upper triangular) with `W = Q B`. `mw` must hold `M W` on
+/// entry (it is overwritten). Columns that are (numerically) dependent get a zero diagonal in `B` and are
 /// replaced by random directions `M`-orthogonal to everything before them.
+///
+/// The `M` products follow the Gram–Schmidt updates linearly (`M x -= c M q_l`), which is exact up to
+/// rounding while a pass keeps more than `1/sqrt 2` of the norm; after a pass that cancelled more, `M x`
+/// is recomputed from `x` before it is used again.
 #[allow(clippy::too_many_arguments)]
 fn orthonormalize_block<O: ShiftInvertOperator + ?Sized>(
     op: &O,
@@ -1248,6 +1253,7 @@ fn orthonormalize_block<O: ShiftInvertOperator + ?Sized>(
     cols: usize,
     w: &mut [f64],
     mw: &mut [f64],
+    mq: &mut [f64],
     coef: &mut [f64],
     rng: &mut SplitMix64,
     scale: f64,
@@ -1259,11 +1265,11 @@ fn orthonormalize_block<O: ShiftInvertOperator + ?Sized>(
     for q in 0..b {
         let x = &mut w[q * n..(q + 1) * n];
         let mx = &mut mw[q * n..(q + 1) * n];
-        op.mass_mul(x, mx);
         let mut nrm0 = dot(x, mx).max(0.0).sqrt();
         let mut nrm = nrm0;
         let mut orthogonal = false;
         let (head, tail) = v.split_at_mut((cols + q) * n);
+        let (mq_head, mq_tail) = mq.split_at_mut(q * n);
         for pass in 0..3 {
             if pass == 0 {
                 // Against the earlier columns of this block only (the rest of the basis is done).
@@ -1272,6 +1278,7 @@ fn orthonormalize_block<O: ShiftInvertOperator + ?Sized>(
                     let c = dot(ql, mx);
                     bm[q * b + l] += c;
                     axpy(-c, ql, x);
+                    axpy(-c, &mq_head[l * n..(l + 1) * n], mx);
                 }
             } else {
                 // Cancellation: against the whole basis so far.
@@ -1281,20 +1288,29 @@ fn orthonormalize_block<O: ShiftInvertOperator + ?Sized>(
                 for l in 0..q {
                     bm[q * b + l] += coef[cols + l];
                 }
+                op.mass_mul(x, mx);
             }
-            op.mass_mul(x, mx);
             nrm = dot(x, mx).max(0.0).sqrt();
             if nrm > DGKS_ETA * nrm0 {
                 orthogonal = true;
                 break;
             }
+            if pass == 0 && q > 0 {
+                // The linear update of M x lost accuracy with the cancellation: recompute it.
+                op.mass_mul(x, mx);
+                nrm = dot(x, mx).max(0.0).sqrt();
+            }
             nrm0 = nrm;
         }
         let dst = &mut tail[..n];
+        let mdst = &mut mq_tail[..n];
         if orthogonal && nrm > 100.0 * f64::EPSILON * scale {
             bm[q * b + q] = nrm;
             let inv = 1.0 / nrm;
             for (d, t) in dst.iter_mut().zip(x.iter()) {
+                *d = t * inv;
+            }
+            for (d, t) in mdst.iter_mut().zip(mx.iter()) {
                 *d = t * inv;
             }
         } else {
@@ -1307,6 +1323,7 @@ fn orthonormalize_block<O: ShiftInvertOperator + ?Sized>(
                 }
                 .into());
             }
+            op.mass_mul(dst, mdst);
         }
     }
     Ok(bm)
@@ -1345,6 +1362,9 @@ fn block_run<O: ShiftInvertOperator + ?Sized>(
     let mut coef = vec![0.0; cap * b];
     let mut ctot = vec![0.0; cap * b];
     let mut scale = 0.0f64;
+    // `M V` of the previous and the current block, `[M V_{j-1} | M V_j]` (n x 2b), kept from the
+    // orthonormalisation so that neither the operator input nor the local pass needs a mass product.
+    let mut mvb = vec![0.0; n * 2 * b];
 
     // Start block: random, mapped once through Op, M-orthonormalised.
     for x in w.iter_mut() {
@@ -1364,7 +1384,7 @@ fn block_run<O: ShiftInvertOperator + ?Sized>(
     if !(start_scale.is_finite() && start_scale > 0.0) {
         return Err(diverged("start block has no positive M-norm (is S - sigma M positive definite?)"));
     }
-    orthonormalize_block(op, &mut v, n, 0, &mut w, &mut mw, &mut coef, rng, start_scale)?;
+    orthonormalize_block(op, &mut v, n, 0, &mut w, &mut mw, &mut mvb[b * n..], &mut coef, rng, start_scale)?;
 
     let mut j0 = 0usize;
     let mut restarts = 0usize;
@@ -1373,38 +1393,50 @@ fn block_run<O: ShiftInvertOperator + ?Sized>(
         let mut blast = vec![0.0; b * b];
         let mut j = j0;
         while j < m {
-            // W = Op V_j.
-            op.mass_mul_columns(&v[j * n..(j + b) * n], &mut mw, b);
-            w.copy_from_slice(&mw);
+            // W = Op V_j = (S - sigma M)^-1 (M V_j).
+            w.copy_from_slice(&mvb[b * n..]);
             op.shifted_solve_columns_in_place(&mut w, b)?;
             stats.applications += b;
             if w.iter().any(|x| !x.is_finite()) {
                 return Err(diverged("shifted solve produced non-finite values"));
             }
-            // Block classical Gram-Schmidt, twice, against columns 0..j+b.
+            // Block classical Gram-Schmidt against columns 0..j+b.
             let cols = j + b;
             ctot[..cols * b].iter_mut().for_each(|x| *x = 0.0);
-            // Pass 0 is local (the block recurrence couples V_j only to V_{j-1}, V_j), or full right after a
-            // restart (the arrow couples to all kept vectors); then full passes until no column lost more
-            // than 1 - 1/sqrt 2 of its M-norm (DGKS), at most three.
-            let lo0 = if j == j0 { 0 } else { j - b };
+            // Pass 0 is local (the block recurrence couples V_j only to V_{j-1}, V_j; its coefficients are
+            // (M V)^T W from the kept products), or full right after a restart (the arrow couples to all
+            // kept vectors); then full passes until no column lost more than 1 - 1/sqrt 2 of its M-norm
+            // (DGKS), at most three.
+            if j == j0 {
+                op.mass_mul_columns(&w, &mut mw, b);
+                block_tmul(&v, n, cols, &mw, &mut coef);
+                block_sub(&v, n, cols, &coef, &mut w);
+                ctot[..cols * b].copy_from_slice(&coef[..cols * b]);
+            } else {
+                let lo = j - b;
+                block_tmul(&mvb, n, 2 * b, &w, &mut coef);
+                block_sub(&v[lo * n..], n, 2 * b, &coef, &mut w);
+                for q in 0..b {
+                    for r in 0..2 * b {
+                        ctot[q * cols + lo + r] = coef[q * 2 * b + r];
+                    }
+                }
+            }
             op.mass_mul_columns(&w, &mut mw, b);
             let mut norms: Vec<f64> = (0..b).map(|q| dot(&w[q * n..(q + 1) * n], &mw[q * n..(q + 1) * n])).collect();
-            for pass in 0..4 {
-                let lo = if pass == 0 { lo0 } else { 0 };
-                let width = cols - lo;
-                block_tmul(&v[lo * n..], n, width, &mw, &mut coef);
-                block_sub(&v[lo * n..], n, width, &coef, &mut w);
+            for _pass in 1..4 {
+                block_tmul(&v, n, cols, &mw, &mut coef);
+                block_sub(&v, n, cols, &coef, &mut w);
                 for q in 0..b {
-                    for r in 0..width {
-                        ctot[q * cols + lo + r] += coef[q * width + r];
+                    for r in 0..cols {
+                        ctot[q * cols + r] += coef[q * cols + r];
                     }
                 }
                 op.mass_mul_columns(&w, &mut mw, b);
                 let new: Vec<f64> = (0..b).map(|q| dot(&w[q * n..(q + 1) * n], &mw[q * n..(q + 1) * n])).collect();
                 let kept = new.iter().zip(&norms).all(|(a, b0)| *a > DGKS_ETA * DGKS_ETA * *b0);
                 norms = new;
-                if pass >= 1 && kept {
+                if kept {
                     break;
                 }
             }
@@ -1412,7 +1444,8 @@ fn block_run<O: ShiftInvertOperator + ?Sized>(
                 h[(j + q) * m..(j + q) * m + cols].copy_from_slice(&ctot[q * cols..(q + 1) * cols]);
                 scale = scale.max(ctot[q * cols + j + q].abs());
             }
-            let bm = orthonormalize_block(op, &mut v, n, cols, &mut w, &mut mw, &mut coef, rng, scale)?;
+            mvb.copy_within(b * n.., 0);
+            let bm = orthonormalize_block(op, &mut v, n, cols, &mut w, &mut mw, &mut mvb[b * n..], &mut coef, rng, scale)?;
             if cols < m {
                 for q in 0..b {
                     h[(j + q) * m + cols..(j + q) * m + cols + b].copy_from_slice(&bm[q * b..(q + 1) * b]);
