@@ -29,6 +29,25 @@ fn factor_time(s: &CscMatrix<f64>, m: &CscMatrix<f64>) -> (f64, f64) {
     ((t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64())
 }
 
+/// `max_ij |phi_i^T M phi_j - delta_ij|` over the `k` columns of `vectors` (column-major `n x k`).
+fn m_orthonormality_error(m: &CscMatrix<f64>, vectors: &[f64], n: usize, k: usize) -> f64 {
+    let mphi: Vec<Vec<f64>> = (0..k)
+        .map(|i| {
+            // M is symmetric: column c of M is row c.
+            let x = &vectors[i * n..(i + 1) * n];
+            (0..n).map(|c| m.col(c).row_indices().iter().zip(m.col(c).values()).map(|(&r, v)| v * x[r]).sum()).collect()
+        })
+        .collect();
+    let mut worst = 0.0f64;
+    for i in 0..k {
+        for (j, mj) in mphi.iter().enumerate() {
+            let g: f64 = vectors[i * n..(i + 1) * n].iter().zip(mj).map(|(a, b)| a * b).sum();
+            worst = worst.max((g - if i == j { 1.0 } else { 0.0 }).abs());
+        }
+    }
+    worst
+}
+
 fn main() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/sumner/cat-01.obj");
     if !std::path::Path::new(path).exists() {
@@ -66,15 +85,20 @@ fn main() {
                 (0..3).map(|_| factor_time(&s, &m)).fold((f64::MAX, f64::MAX), |a, b| (a.0.min(b.0), a.1.min(b.1)))
             };
             let p = last.unwrap();
+            let orth = {
+                let m = mass_matrix(&mesh, kind);
+                m_orthonormality_error(&m, &p.vectors, p.n, k)
+            };
             println!(
                 "{kind:?} k = {k}, krylov {}: best of 3 {:.3} s; restarts {}, deflation rounds {}, solves {}, \
-                 max residual {:.2e}, lambda_1 {:.4}, lambda_199 {:.2}",
+                 max residual {:.2e}, max |Phi^T M Phi - I| {:.1e}, lambda_1 {:.4}, lambda_199 {:.2}",
                 p.krylov_dim,
                 best,
                 p.restarts,
                 p.deflation_rounds,
                 p.operator_applications,
                 p.max_residual(),
+                orth,
                 p.values[1],
                 p.values[k - 1]
             );
