@@ -5,7 +5,8 @@
 //! Prints wall time of assembly + factorisation + Lanczos (best of 3), a per-phase breakdown of the best
 //! run (assembly of `S` and `M`; assembly and sparse Cholesky of `S - sigma M` with the default shift, timed
 //! separately; the rest is Lanczos + Rayleigh quotients), restarts, deflation rounds, shifted solves and the
-//! largest true relative residual. `EIGEN_BENCH_QUICK=1` runs only the default Krylov size and skips HKS.
+//! largest true relative residual. `EIGEN_BENCH_QUICK=1` runs only the default Krylov size and skips HKS;
+//! `EIGEN_BENCH_KRYLOV=360,420,480` sets the Krylov sizes to compare.
 
 use std::time::Instant;
 
@@ -59,9 +60,14 @@ fn main() {
     let (mesh, _) = loaded.mesh.normalized_unit_area();
     println!("cat-01: {} vertices, {} faces (unit area)", mesh.vertex_count(), mesh.face_count());
     let k = 200;
-    let krylovs: &[Option<usize>] = if quick { &[None] } else { &[None, Some(k + 100)] };
+    // EIGEN_BENCH_KRYLOV=360,420,480 replaces the Krylov sizes (a study of the restart policy).
+    let krylovs: Vec<Option<usize>> = match std::env::var("EIGEN_BENCH_KRYLOV") {
+        Ok(list) => list.split(',').map(|t| Some(t.trim().parse().expect("EIGEN_BENCH_KRYLOV: integers"))).collect(),
+        Err(_) if quick => vec![None],
+        Err(_) => vec![None, Some(k + 100)],
+    };
     for kind in [MassKind::Consistent, MassKind::Lumped] {
-        for &krylov in krylovs {
+        for &krylov in &krylovs {
             let mut best = f64::MAX;
             let mut best_assembly = 0.0;
             let mut last = None;
