@@ -280,12 +280,9 @@ fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
     }
 }
 
-#[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
-fn gemm_par() -> Par {
-    Par::rayon(0)
-}
-
-#[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
+/// Parallelism of the dense products (faer matmul): sequential everywhere, so that results do not depend
+/// on the thread count or the `parallel` feature (and two threads did not pay on a loaded 2-core machine:
+/// cat-01 k = 200 best of 3 0.56-0.77 s with rayon, 0.50-0.54 s sequential, load 5).
 fn gemm_par() -> Par {
     Par::Seq
 }
@@ -1643,23 +1640,29 @@ pub fn smallest_eigenpairs_with_progress(
 fn finalize_pairs(s: &CscMatrix<f64>, m: &CscMatrix<f64>, sigma: f64, out: LanczosOutput) -> Result<EigenPairs> {
     let n = s.nrows();
     let k = out.theta.len();
-    let mut sx = vec![0.0; n];
-    let mut mx = vec![0.0; n];
+    // Products in groups of columns (one pass over each matrix per group).
+    const G: usize = 8;
+    let mut sx = vec![0.0; n * G];
+    let mut mx = vec![0.0; n * G];
     let mut lambdas = Vec::with_capacity(k);
     let mut residuals = Vec::with_capacity(k);
-    for i in 0..k {
-        let x = &out.vectors[i * n..(i + 1) * n];
-        csc_mul(s, x, &mut sx);
-        csc_mul(m, x, &mut mx);
-        let lam = dot(x, &sx) / dot(x, &mx);
-        let mut r2 = 0.0;
-        for (a, b) in sx.iter().zip(&mx) {
-            let r = a - lam * b;
-            r2 += r * r;
+    for i0 in (0..k).step_by(G) {
+        let g = G.min(k - i0);
+        let xs = &out.vectors[i0 * n..(i0 + g) * n];
+        csc_mul_columns(s, xs, &mut sx, g);
+        csc_mul_columns(m, xs, &mut mx, g);
+        for q in 0..g {
+            let (x, sxq, mxq) = (&xs[q * n..(q + 1) * n], &sx[q * n..(q + 1) * n], &mx[q * n..(q + 1) * n]);
+            let lam = dot(x, sxq) / dot(x, mxq);
+            let mut r2 = 0.0;
+            for (a, b) in sxq.iter().zip(mxq) {
+                let r = a - lam * b;
+                r2 += r * r;
+            }
+            let res = r2.sqrt() / ((lam.abs() + sigma.abs()) * dot(mxq, mxq).sqrt());
+            lambdas.push(lam);
+            residuals.push(res);
         }
-        let res = r2.sqrt() / ((lam.abs() + sigma.abs()) * dot(&mx, &mx).sqrt());
-        lambdas.push(lam);
-        residuals.push(res);
     }
     let mut order: Vec<usize> = (0..k).collect();
     order.sort_by(|&a, &b| lambdas[a].total_cmp(&lambdas[b]));
