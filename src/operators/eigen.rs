@@ -21,29 +21,34 @@
 //! * **Thick restart** (Wu & Simon, *Thick-restart Lanczos method for large symmetric eigenvalue
 //!   problems*, SIAM J. Matrix Anal. Appl. 22(2), 2000). The Krylov dimension `m` is bounded (default
 //!   `max(2k + 20, k + 40)`, at most `n`). When the basis is full, the projected matrix `H` (tridiagonal on
-//!   the first cycle, "arrowhead + tridiagonal" after a restart) is diagonalised by a dense symmetric
-//!   eigensolver written here ([`symmetric_eigen`]: Householder tridiagonalisation and implicit QL with
-//!   Wilkinson shifts). The best `k + (m - k) / 2` Ritz vectors are kept together with the residual
-//!   direction and the iteration continues from there. Memory is `n (m + 1)` doubles for the basis plus
-//!   `m^2` for `H`.
+//!   the first cycle, "arrowhead + tridiagonal" after a restart) is diagonalised by faer's dense
+//!   self-adjoint eigensolver (blocked Householder tridiagonalisation and divide and conquer, sequential;
+//!   the implicit-QL solver written here, [`symmetric_eigen`], is the fallback). The best `k + (m - k) / 2`
+//!   Ritz vectors are kept together with the residual direction and the iteration continues from there.
+//!   Memory is `n (m + 1)` doubles for the basis plus `m^2` for `H`.
 //! * **Convergence**: the Ritz pair `(theta, y)` has `||Op y - theta y||_M = |beta_m e_m^T s|`; it is
 //!   accepted when this is at most `tolerance * theta` (the criterion of ARPACK). The eigenvalue reported by
 //!   [`smallest_eigenpairs`] is the Rayleigh quotient `phi^T S phi` (phi is `M`-normalised) and the true
 //!   residual `||S phi - lambda M phi||_2 / ((|lambda| + |sigma|) ||M phi||_2)` is returned with it.
 //! * The start vector is a seeded pseudo-random vector (splitmix64) mapped once through `Op`, so results
-//!   are deterministic for a given seed, and identical natively and on wasm (everything runs sequentially;
-//!   no threads are needed).
+//!   are deterministic for a given seed. Everything runs sequentially (no threads, also natively), so they
+//!   do not depend on the thread count; native and wasm builds agree to rounding (faer's dense kernels are
+//!   target-specific, so not bitwise).
 //!
 //! * **Block path** (used whenever `m + LANCZOS_BLOCK <= n`, i.e. all realistic meshes): thick-restart
 //!   *block* Lanczos with block size [`LANCZOS_BLOCK`] = 6 ([`block_run`](self) internally). Per step: one
-//!   multi-right-hand-side solve, one fused block `M` product, a local Gram–Schmidt pass against the
-//!   previous two blocks, then full block classical Gram–Schmidt passes (DGKS repeat) with vectorised
-//!   kernels (runtime AVX-512/AVX2 dispatch; no FMA contraction, so all paths give bitwise identical
-//!   results) that stream the basis once per *block* instead of once per vector. A block Krylov space
-//!   holds up to 6 directions of an exactly degenerate eigenspace, so multiplicities up to 6 (icosahedral
-//!   symmetry gives at most 5) are found without the verification run below (`deflation_rounds = 0`).
-//!   The block kernels are sequential; only the one-off restart products use faer's matmul (rayon
-//!   natively, fixed partition), so results are identical run to run.
+//!   multi-right-hand-side solve, a local Gram–Schmidt pass against the previous two blocks (its
+//!   coefficients `(M V)^T W` come from the kept `M` products of those blocks), then full block classical
+//!   Gram–Schmidt passes (DGKS repeat; one in practice), then an in-block orthonormalisation whose `M`
+//!   products follow the updates linearly (recomputed after a cancellation): two block `M` products per
+//!   step in the common case. The Gram–Schmidt kernels stream the basis once per *block* instead of once
+//!   per vector, in row panels that keep the block in L1 cache, with explicit AVX code on x86-64 (runtime
+//!   dispatch; no fused multiply-add and the same operation order, so the AVX and generic paths give
+//!   bitwise identical results). A block Krylov space holds up to 6 directions of an exactly degenerate
+//!   eigenspace, so multiplicities up to 6 (icosahedral symmetry gives at most 5) are found without the
+//!   verification run below (`deflation_rounds = 0`). The restart and Ritz-vector products use faer's
+//!   matmul, sequentially. On Sumner cat-01 (7207 vertices), k = 200 with the default Krylov size (420):
+//!   540 shifted solves, one restart, about 0.5 s in total (`cargo bench --bench eigen`).
 //!   The single-vector path and its verification runs below serve small problems.
 //! * **Multiple eigenvalues.** A Krylov space grown from one vector holds only one direction of an exactly
 //!   degenerate eigenspace (mesh symmetries give multiplicities up to 5: an icosphere's cotan spectrum has
@@ -1329,10 +1334,11 @@ fn orthonormalize_block<O: ShiftInvertOperator + ?Sized>(
 /// Thick-restart block Lanczos (block size [`LANCZOS_BLOCK`]) for the `nev` largest `theta` of `Op`, with
 /// Krylov size `m` and `keep` Ritz vectors kept at restart (from [`block_layout`]).
 ///
-/// Each step applies `Op` to a block of `b` vectors (one multi-right-hand-side solve), orthogonalises the
-/// result against the whole basis by two passes of block classical Gram–Schmidt (matrix–matrix products:
-/// the basis is read twice per block instead of twice per vector), and `M`-orthonormalises it within the
-/// block. The projected matrix `H = V^T M Op V` is filled from the Gram–Schmidt coefficients, so after a
+/// Each step applies `Op` to a block of `b` vectors (one multi-right-hand-side solve of the kept `M V_j`),
+/// orthogonalises the result against the previous two blocks (local pass) and then against the whole basis
+/// by block classical Gram–Schmidt, repeated while a column loses more than `1 - 1/sqrt 2` of its `M`-norm
+/// (matrix–matrix kernels: the basis is read twice per block pass instead of twice per vector), and
+/// `M`-orthonormalises it within the block, keeping `M Q` for the next step. The projected matrix `H = V^T M Op V` is filled from the Gram–Schmidt coefficients, so after a
 /// restart its "arrow" structure needs no special case. With `Op V = V H + Q B E^T` (`Q` the next block),
 /// the Ritz pair `(theta, y)` has residual `||Op x - theta x||_M = ||B y_last||_2`.
 #[allow(clippy::too_many_arguments)]
