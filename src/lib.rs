@@ -14,6 +14,7 @@
 #![warn(missing_docs)]
 
 pub mod align;
+pub mod candidate_selection;
 pub mod clock;
 pub mod error;
 pub mod eval;

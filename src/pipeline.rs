@@ -1,7 +1,8 @@
 //! The whole matching pipeline behind one entry point: [`run`].
 //!
 //! Stages: validate -> sphere map (both meshes) -> HKS (both) -> SO(3) rotation candidates -> Horn-Schunck
-//! registration per candidate (the one with the smallest final signal residual is kept) -> forward and
+//! registration of every candidate on the coarse levels, the one whose map best carries the shapes'
+//! extremities onto each other (or with the smallest residual; [`SelectionCriterion`]) finished -> forward and
 //! backward maps by nearest point on the registered spheres. Progress is reported through [`Progress`] as
 //! `(stage, fraction)`; cancelling returns [`Error::Cancelled`]. The result depends only on the inputs and
 //! the options: there is no hidden randomness and no dependence on thread scheduling.
@@ -12,6 +13,7 @@ use std::task::{Context, Poll, Waker};
 use serde::{Deserialize, Serialize};
 
 use crate::align::{self, AlignOptions, RotationCandidate};
+use crate::candidate_selection::{extremity_mismatch, signal_extremities, EXTREMITY_RADIUS};
 use crate::clock::StageTimer;
 use crate::hks::{HksOptions, HksSolver};
 use crate::math::{Mat3, Real, Vec3};
@@ -102,6 +104,8 @@ pub struct MatchOptions {
     pub selection_levels: usize,
     /// How registration and alignment channels are made from the HKS. Default `log_hks`.
     pub channels: ChannelKind,
+    /// How the rotation candidate to finish is chosen after the selection levels. Default `extremities`.
+    pub selection: SelectionCriterion,
     /// Area distortion (standard deviation over faces of the log area ratio, dimensionless) down to which the
     /// sphere map's authalic stage runs before registration ([`crate::sphere::AuthalicOptions`]'s
     /// `distortion_target`). Default 0.1, half the sphere map's own default: the flow converges much better
@@ -133,6 +137,7 @@ impl Default for MatchOptions {
             channel_weights: Vec::new(),
             selection_levels: 2,
             channels: ChannelKind::default(),
+            selection: SelectionCriterion::default(),
             sphere_distortion: 0.1,
         }
     }
@@ -234,9 +239,13 @@ pub struct CandidateReport {
     pub candidate: RotationCandidate,
     /// Rotation angle of the candidate in degrees.
     pub angle_degrees: f64,
-    /// Symmetric residual after the selection levels ([`MatchOptions::selection_levels`]); the candidate with
-    /// the smallest one is kept (mean squared normalised signal difference, both directions).
+    /// Symmetric residual after the selection levels ([`MatchOptions::selection_levels`]): mean squared
+    /// normalised signal difference, both directions (smaller is better; see [`SelectionCriterion`]).
     pub selection_score: f64,
+    /// Extremity mismatch after the selection levels
+    /// ([`crate::candidate_selection::extremity_mismatch`], units of sqrt(area), smaller is better; `NaN`
+    /// when a shape has no extremity).
+    pub extremity_mismatch: f64,
     /// One-sided residual (source against target) where this candidate's registration stopped (smaller is
     /// better).
     pub residual: f64,
@@ -318,6 +327,25 @@ pub struct MatchResult {
     /// What happened.
     pub report: MatchReport,
 }
+
+/// How [`match_prepared`] chooses between rotation candidates, after registering each on the coarse
+/// selection levels ([`MatchOptions::selection_levels`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum SelectionCriterion {
+    /// The smallest extremity mismatch ([`crate::candidate_selection::extremity_mismatch`]: how far the mapped
+    /// extremities of the finest HKS channel land from the other shape's, in units of sqrt(area)); candidates
+    /// within [`SELECTION_TIE`] of the best are decided by the residual. Default: on TOSCA humans the
+    /// residual alone picks the half turn front-to-back (docs/registration.md section 6).
+    #[default]
+    Extremities,
+    /// The smallest symmetric signal residual (the base method's choice).
+    Residual,
+}
+
+/// Extremity mismatches closer than this (units of sqrt(area)) count as a tie under
+/// [`SelectionCriterion::Extremities`], decided by the residual.
+pub const SELECTION_TIE: Real = 0.005;
 
 /// How the per-vertex registration channels are made from the heat kernel signature
 /// `h(x, t) = sum_i exp(-lambda_i t) phi_i(x)^2` (unit-area shape, `lambda_0 = 0`, `phi_0 = 1`).
@@ -534,6 +562,20 @@ pub fn match_prepared_with(
     block_ready(match_prepared_async(src, tgt, options, engine, progress))
 }
 
+/// The candidate to finish: under [`SelectionCriterion::Extremities`] the smallest finite extremity
+/// mismatch, ties (within [`SELECTION_TIE`]) decided by the residual, and the residual alone when no mismatch
+/// is finite; under [`SelectionCriterion::Residual`] the smallest residual. `None` when there is no candidate.
+fn choose_candidate(residuals: &[f64], mismatches: &[f64], criterion: SelectionCriterion) -> Option<usize> {
+    let by_residual = |set: &mut dyn Iterator<Item = usize>| set.min_by(|&a, &b| residuals[a].total_cmp(&residuals[b]));
+    let best_mismatch = mismatches.iter().copied().filter(|m| m.is_finite()).fold(f64::INFINITY, f64::min);
+    match criterion {
+        SelectionCriterion::Extremities if best_mismatch.is_finite() => {
+            by_residual(&mut (0..residuals.len()).filter(|&i| mismatches[i] <= best_mismatch + SELECTION_TIE))
+        }
+        _ => by_residual(&mut (0..residuals.len())),
+    }
+}
+
 /// Polls `fut` once with a no-op waker: the synchronous driver of the one (async) pipeline. Every future of
 /// the pipeline is immediately ready except a WebGPU solve on wasm32, which is refused here (never a hang).
 fn block_ready<T>(fut: impl Future<Output = Result<T>>) -> Result<T> {
@@ -612,10 +654,19 @@ pub async fn match_prepared_async(
         }
         regs.push(r);
     }
-    // selection: smallest symmetric residual after the coarse levels
+    // selection after the coarse levels
     let scores: Vec<f64> = regs.iter().map(|r| r.symmetric_residual()).collect();
-    let chosen = (0..scores.len())
-        .min_by(|&a, &b| scores[a].total_cmp(&scores[b]))
+    let mismatches: Vec<f64> = if regs.len() > 1 {
+        let finest = |shape: &PreparedShape| {
+            let signal = shape.channels.last().map(|c| c.as_slice()).unwrap_or(&[]);
+            signal_extremities(&shape.mesh, signal, EXTREMITY_RADIUS * shape.mesh.area().sqrt())
+        };
+        let (src_ext, tgt_ext) = (finest(src), finest(tgt));
+        regs.iter().map(|r| extremity_mismatch(source, r.src_positions(), &src_ext, target, r.tgt_positions(), &tgt_ext)).collect()
+    } else {
+        vec![f64::NAN; regs.len()]
+    };
+    let chosen = choose_candidate(&scores, &mismatches, options.selection)
         .ok_or_else(|| Error::InvalidOption { name: "max_candidates", message: "no rotation candidate".into() })?;
     let mut best = regs.swap_remove(chosen);
     let rest = 1.0 - coarse as f64 / nlev as f64;
@@ -636,6 +687,7 @@ pub async fn match_prepared_async(
             candidate: *cand,
             angle_degrees: align::axis_angle(cand.rotation).1.to_degrees(),
             selection_score: scores[ci],
+            extremity_mismatch: mismatches[ci],
             residual,
             inverted,
             finished,
@@ -914,5 +966,26 @@ impl FlowEngine {
             return Err(Error::Gpu(format!("the GPU returned a non-finite flow value (index {i})")));
         }
         Ok(flow)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn candidate_choice_rules() {
+        let residuals = [0.20, 0.25, 0.22];
+        // the residual alone
+        assert_eq!(choose_candidate(&residuals, &[0.10, 0.05, 0.2], SelectionCriterion::Residual), Some(0));
+        // the smallest mismatch wins over a smaller residual
+        assert_eq!(choose_candidate(&residuals, &[0.10, 0.05, 0.2], SelectionCriterion::Extremities), Some(1));
+        // mismatches within the tie margin: the residual decides among them (not among the rest)
+        assert_eq!(choose_candidate(&residuals, &[0.052, 0.05, 0.2], SelectionCriterion::Extremities), Some(0));
+        assert_eq!(choose_candidate(&residuals, &[0.2, 0.05, 0.052], SelectionCriterion::Extremities), Some(2));
+        // no finite mismatch: the residual; NaN entries never win
+        assert_eq!(choose_candidate(&residuals, &[f64::NAN; 3], SelectionCriterion::Extremities), Some(0));
+        assert_eq!(choose_candidate(&residuals, &[f64::NAN, 0.3, f64::NAN], SelectionCriterion::Extremities), Some(1));
+        assert_eq!(choose_candidate(&[], &[], SelectionCriterion::Extremities), None);
     }
 }

@@ -143,6 +143,8 @@ struct Row {
     cqc_05: f64,
     /// Match time: both shapes' preparation (sphere map, HKS) plus alignment and registration.
     seconds: f64,
+    /// Number of rotation candidates registered.
+    candidates: usize,
     /// Evaluation time (building the target's distance table, when this pair is the first onto it).
     eval_seconds: f64,
 }
@@ -264,22 +266,23 @@ fn run_pair(
         border_count: e.border.count,
         cqc_05: e.all.cqc_05,
         seconds,
+        candidates: result.report.candidates.len(),
         eval_seconds: clock.lap(),
         ..Row::default()
     })
 }
 
 fn write_tables(dir: &Path, rows: &[Row]) -> Result<()> {
-    let mut csv = String::from("category,source,target,grid,status,mean,median,p95,p99,border_mean,border_count,cqc_05,seconds,eval_seconds\n");
+    let mut csv = String::from("category,source,target,grid,status,mean,median,p95,p99,border_mean,border_count,cqc_05,seconds,eval_seconds,candidates\n");
     for r in rows {
         let _ = writeln!(
             csv,
-            "{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.4},{:.3},{:.3}",
-            r.category, r.source, r.target, r.grid, if r.status.is_empty() { "ok" } else { &r.status }, r.mean, r.median, r.p95, r.p99, r.border_mean, r.border_count, r.cqc_05, r.seconds, r.eval_seconds
+            "{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.4},{:.3},{:.3},{}",
+            r.category, r.source, r.target, r.grid, if r.status.is_empty() { "ok" } else { &r.status }, r.mean, r.median, r.p95, r.p99, r.border_mean, r.border_count, r.cqc_05, r.seconds, r.eval_seconds, r.candidates
         );
     }
     std::fs::write(dir.join("results.csv"), csv)?;
-    let mut md = String::from("| category | grid | pairs | mean NGE | median | p95 | p99 (max over pairs) | border mean | CQC@0.05 | s/pair | skipped |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
+    let mut md = String::from("| category | grid | pairs | mean NGE | median | p95 | p99 (max over pairs) | border mean | CQC@0.05 | s/pair | mean > 0.2 | skipped |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     let mut groups: BTreeMap<(String, &str), Vec<&Row>> = BTreeMap::new();
     for r in rows {
         groups.entry((r.category.clone(), r.grid)).or_default().push(r);
@@ -291,7 +294,7 @@ fn write_tables(dir: &Path, rows: &[Row]) -> Result<()> {
         let p99max = ok.iter().map(|r| r.p99).fold(0.0, f64::max);
         let _ = writeln!(
             md,
-            "| {cat} | {grid} | {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.3} | {:.2} | {} |",
+            "| {cat} | {grid} | {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.3} | {:.2} | {} | {} |",
             ok.len(),
             avg(|r| r.mean),
             avg(|r| r.median),
@@ -300,10 +303,11 @@ fn write_tables(dir: &Path, rows: &[Row]) -> Result<()> {
             avg(|r| r.border_mean),
             avg(|r| r.cqc_05),
             avg(|r| r.seconds),
+            ok.iter().filter(|r| r.mean > 0.2).count(),
             rs.len() - ok.len()
         );
     }
-    md.push_str("\nPer pair: see results.csv. NGE = geodesic error on the target / sqrt(target area), heat-method geodesics.\n");
+    md.push_str("\n`mean > 0.2`: pairs whose mean NGE exceeds 0.2 (a wrong global match, not a local error).\nPer pair: see results.csv. NGE = geodesic error on the target / sqrt(target area), heat-method geodesics.\n");
     std::fs::write(dir.join("results.md"), md)?;
     Ok(())
 }

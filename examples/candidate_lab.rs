@@ -1,0 +1,243 @@
+//! Candidate laboratory: registers every rotation candidate of a pair through every level and prints, per
+//! candidate, the selection criteria at the coarse selection levels and at the end, with the NGE of the map
+//! it gives, to measure which criterion picks the right candidate.
+//!
+//! `cargo run --release --example candidate_lab` with `PAIRS` (comma-separated `a:b` TOSCA-5k names, e.g.
+//! `david0:david1`; `cat-01:cat-05` style names are read from Sumner with the identity ground truth) and
+//! `MATCH` (JSON `MatchOptions`, default `{}`).
+//!
+//! Criteria: `sym` = symmetric signal residual (the pipeline's); `dist` = geodesic distortion: mean
+//! |d_S(a, b) - d_T(f(a), f(b))| over pairs of 64 farthest-point samples, each side normalised by the square
+//! root of its area (f = nearest vertex on the registered target sphere).
+
+use std::time::Instant;
+
+use cubecorr::align::{rotation_candidates_multi, AlignOptions};
+use cubecorr::eval::{GeodesicSolver, GroundTruth, HeatGeodesics, HeatOptions};
+use cubecorr::evaluate::evaluate_forward_with;
+use cubecorr::math::Vec3;
+use cubecorr::mesh::io::{read_mesh_file, ReadOptions};
+use cubecorr::nearest_point::MeshLocator;
+use cubecorr::optical_flow::Registrar;
+use cubecorr::pipeline::{prepare, MatchOptions};
+use cubecorr::{Progress, TriMesh};
+
+fn data(p: &str) -> String {
+    format!("{}/../shared/data/{p}", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn load(name: &str) -> TriMesh {
+    let path = if name.contains('-') { data(&format!("sumner/{name}.obj")) } else { data(&format!("tosca5k/{name}.off")) };
+    read_mesh_file(std::path::Path::new(&path), &ReadOptions::default()).unwrap_or_else(|e| panic!("{path}: {e}")).mesh
+}
+
+fn truth(a: &str, b: &str) -> GroundTruth {
+    if a.contains('-') {
+        return GroundTruth::Identity;
+    }
+    let rd = |n: &str| std::fs::read_to_string(data(&format!("tosca5k/corres/{n}.vts"))).unwrap();
+    GroundTruth::from_vts(&rd(a), &rd(b)).unwrap()
+}
+
+fn farthest_points(mesh: &TriMesh, count: usize) -> Vec<usize> {
+    let p = &mesh.positions;
+    let mut d = vec![f64::MAX; p.len()];
+    let mut out = vec![0usize];
+    while out.len() < count.min(p.len()) {
+        let last = p[*out.last().unwrap()];
+        for (i, q) in p.iter().enumerate() {
+            d[i] = d[i].min((*q - last).length());
+        }
+        let next = (0..p.len()).max_by(|&a, &b| d[a].total_cmp(&d[b])).unwrap();
+        out.push(next);
+    }
+    out
+}
+
+fn pairwise(geo: &HeatGeodesics, pts: &[usize], scale: f64) -> Vec<Vec<f64>> {
+    let mut rows = Vec::new();
+    geo.visit_fields(pts, &Progress::none(), &mut |_, f| rows.push(pts.iter().map(|&j| f[j] / scale).collect())).unwrap();
+    rows
+}
+
+/// Mean curvature (unit-area shape, positive where convex), smoothed by one implicit diffusion step of time
+/// `t` (unit-area units).
+fn mean_curvature(mesh: &TriMesh, t: f64) -> Vec<f64> {
+    use cubecorr::operators::{cotan_stiffness, lumped_mass, mass_matrix, MassKind};
+    let (m1, _) = mesh.normalized_unit_area();
+    let n = m1.vertex_count();
+    let s = cotan_stiffness(&m1);
+    let mass = lumped_mass(&m1);
+    let mut sx = vec![Vec3::ZERO; n];
+    for (j, col) in s.col_iter().enumerate() {
+        for (&i, &v) in col.row_indices().iter().zip(col.values()) {
+            sx[i] += v * m1.positions[j];
+        }
+    }
+    let mut normals = vec![Vec3::ZERO; n];
+    for f in &m1.faces {
+        let [a, b, c] = [m1.positions[f[0]], m1.positions[f[1]], m1.positions[f[2]]];
+        let nf = (b - a).cross(c - a);
+        for &v in f {
+            normals[v] += nf;
+        }
+    }
+    let h: Vec<f64> = (0..n).map(|i| sx[i].dot(normals[i].normalize_or_zero()) / (2.0 * mass[i])).collect();
+    let a = &mass_matrix(&m1, MassKind::Lumped) + &(s * t);
+    let chol = cubecorr::operators::SparseCholesky::new(&a).unwrap();
+    let mut rhs: Vec<f64> = (0..n).map(|i| mass[i] * h[i]).collect();
+    chol.solve_in_place(&mut rhs);
+    rhs
+}
+
+/// Local maxima of `signal`: vertices whose value is the largest within Euclidean distance `radius`.
+fn local_maxima(mesh: &TriMesh, signal: &[f64], radius: f64) -> Vec<usize> {
+    let p = &mesh.positions;
+    (0..p.len())
+        .filter(|&i| (0..p.len()).all(|j| j == i || (p[j] - p[i]).length() > radius || signal[j] < signal[i]))
+        .collect()
+}
+
+/// Area-weighted correlation of `a` and `b` (weights `w`).
+fn correlation(a: &[f64], b: &[f64], w: &[f64]) -> f64 {
+    let sw: f64 = w.iter().sum();
+    let ma = a.iter().zip(w).map(|(x, w)| x * w).sum::<f64>() / sw;
+    let mb = b.iter().zip(w).map(|(x, w)| x * w).sum::<f64>() / sw;
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for i in 0..a.len() {
+        let (x, y) = (a[i] - ma, b[i] - mb);
+        sab += w[i] * x * y;
+        saa += w[i] * x * x;
+        sbb += w[i] * y * y;
+    }
+    sab / (saa * sbb).sqrt()
+}
+
+fn main() {
+    let curv_t: f64 = std::env::var("CURV_T").ok().and_then(|s| s.parse().ok()).unwrap_or(1e-3);
+    let pairs = std::env::var("PAIRS").unwrap_or_else(|_| "david0:david1".into());
+    let opts = MatchOptions::from_json(&std::env::var("MATCH").unwrap_or_else(|_| "{}".into())).unwrap();
+    for pair in pairs.split(',') {
+        let (a, b) = pair.split_once(':').expect("a:b");
+        let (ms, mt) = (load(a), load(b));
+        let t0 = Instant::now();
+        let (src, tgt) = match (prepare(&ms, &opts, &Progress::none()), prepare(&mt, &opts, &Progress::none())) {
+            (Ok(s), Ok(t)) => (s, t),
+            (Err(e), _) | (_, Err(e)) => {
+                println!("{a} -> {b}: skipped ({e})");
+                continue;
+            }
+        };
+        let gt = truth(a, b);
+        let geo_s = HeatGeodesics::new(&ms, &HeatOptions::default()).unwrap();
+        let geo_t = HeatGeodesics::new(&mt, &HeatOptions::default()).unwrap();
+        let samples = farthest_points(&ms, 64);
+        let ds = pairwise(&geo_s, &samples, ms.area().sqrt());
+        let hs = mean_curvature(&ms, curv_t);
+        let ht = mean_curvature(&mt, curv_t);
+        let ws = cubecorr::operators::lumped_mass(&ms);
+        let chan: usize = std::env::var("EXT_CHANNEL").ok().and_then(|s| s.parse().ok()).unwrap_or(src.channels.len() - 1);
+        let ext_r: f64 = std::env::var("EXT_R").ok().and_then(|s| s.parse().ok()).unwrap_or(0.1);
+        let ext_s = local_maxima(&ms, &src.channels[chan], ext_r * ms.area().sqrt());
+        let ext_t = local_maxima(&mt, &tgt.channels[chan], ext_r * mt.area().sqrt());
+        println!("extrema: source {} target {}", ext_s.len(), ext_t.len());
+        // one-sided mean distance from the images of `from_ext` to the nearest of `onto_ext`, / sqrt(area)
+        let one_side = |from_pos: &[Vec3], from_ext: &[usize], onto: &TriMesh, onto_pos: &[Vec3], onto_ext: &[usize]| {
+            let loc = MeshLocator::new(onto_pos, &onto.faces);
+            let scale = onto.area().sqrt();
+            let ds: Vec<f64> = from_ext
+                .iter()
+                .map(|&s| {
+                    let sp = loc.nearest_point(from_pos[s]);
+                    let f = onto.faces[sp.face];
+                    let q: Vec3 = (0..3).map(|k| sp.bary[k] * onto.positions[f[k]]).sum();
+                    onto_ext.iter().map(|&e| (onto.positions[e] - q).length()).fold(f64::MAX, f64::min) / scale
+                })
+                .collect();
+            ds.iter().sum::<f64>() / ds.len().max(1) as f64
+        };
+        let ext = |r: &Registrar| {
+            0.5 * (one_side(r.src_positions(), &ext_s, &mt, r.tgt_positions(), &ext_t)
+                + one_side(r.tgt_positions(), &ext_t, &ms, r.src_positions(), &ext_s))
+        };
+        let curv = |r: &Registrar| {
+            let loc = MeshLocator::new(r.tgt_positions(), &mt.faces);
+            let pulled: Vec<f64> = r
+                .src_positions()
+                .iter()
+                .map(|p| {
+                    let sp = loc.nearest_point(*p);
+                    let f = mt.faces[sp.face];
+                    (0..3).map(|k| sp.bary[k] * ht[f[k]]).sum()
+                })
+                .collect();
+            correlation(&hs, &pulled, &ws)
+        };
+        let na = opts.align_channels.min(src.channels.len());
+        let sa: Vec<&[f64]> = src.channels[..na].iter().map(|c| c.as_slice()).collect();
+        let ta: Vec<&[f64]> = tgt.channels[..na].iter().map(|c| c.as_slice()).collect();
+        let al = AlignOptions { bandwidth: opts.bandwidth, max_candidates: opts.max_candidates, ..AlignOptions::default() };
+        let cands = rotation_candidates_multi(&src.sphere, &ms.faces, &sa, &tgt.sphere, &mt.faces, &ta, &al, &Progress::none()).unwrap();
+        let bb = mt.bounding_box().unwrap();
+        println!("target extent {:?}", bb.max - bb.min);
+        println!("{a} -> {b}: {} candidates (prepared in {:.1} s)", cands.len(), t0.elapsed().as_secs_f64());
+        if cands.len() < 2 {
+            continue;
+        }
+        let reg_opts = opts.registration_options();
+        for (ci, c) in cands.iter().enumerate() {
+            let rotated: Vec<Vec3> = src.sphere.iter().map(|p| (c.rotation * *p).normalize()).collect();
+            let mut r = Registrar::new(&rotated, &ms.faces, &src.channels, &tgt.sphere, &mt.faces, &tgt.channels, &reg_opts).unwrap();
+            let distortion = |r: &Registrar| {
+                let loc = MeshLocator::new(r.tgt_positions(), &mt.faces);
+                let mapped: Vec<usize> = samples.iter().map(|&s| loc.nearest_vertex(r.src_positions()[s])).collect();
+                let dt = pairwise(&geo_t, &mapped, mt.area().sqrt());
+                let mut sum = 0.0;
+                let mut n = 0.0;
+                for i in 0..samples.len() {
+                    for j in 0..samples.len() {
+                        if i != j {
+                            sum += (ds[i][j] - dt[i][j]).abs();
+                            n += 1.0;
+                        }
+                    }
+                }
+                sum / n
+            };
+            let mut line = format!(
+                "  cand {ci}: angle {:6.1} corr {:.3}",
+                cubecorr::align::axis_angle(c.rotation).1.to_degrees(),
+                c.correlation
+            );
+            for _ in 0..opts.selection_levels {
+                r.run_level(&Progress::none()).unwrap();
+            }
+            line += &format!(" | coarse sym {:.4} dist {:.4} curv {:.3} ext {:.4}", r.symmetric_residual(), distortion(&r), curv(&r), ext(&r));
+            r.run_all(&Progress::none()).unwrap();
+            line += &format!(" | final sym {:.4} dist {:.4} curv {:.3} ext {:.4}", r.symmetric_residual(), distortion(&r), curv(&r), ext(&r));
+            let reg = r.finish();
+            let loc = MeshLocator::new(&reg.tgt_positions, &mt.faces);
+            let fwd: Vec<_> = reg.src_positions.iter().map(|p| loc.nearest_point(*p)).collect();
+            let e = evaluate_forward_with(&mt, &geo_t, &fwd, &vec![false; fwd.len()], &gt, &Progress::none()).unwrap();
+            line += &format!(" | NGE {:.4}", e.all.mean);
+            // which rigid motion of the target takes ground-truth points to predicted points
+            let (src_idx, tgt_idx) = gt.resolve(ms.vertex_count(), mt.vertex_count()).unwrap();
+            let c = mt.area_centroid();
+            let pred: Vec<Vec3> = src_idx.iter().map(|&s| loc.point(fwd[s]) - c).collect();
+            let _ = &pred;
+            let pred: Vec<Vec3> = src_idx
+                .iter()
+                .map(|&s| {
+                    let sp = fwd[s];
+                    let f = mt.faces[sp.face];
+                    (0..3).map(|k| sp.bary[k] * mt.positions[f[k]]).sum::<Vec3>() - c
+                })
+                .collect();
+            let tru: Vec<Vec3> = tgt_idx.iter().map(|&t| mt.positions[t] - c).collect();
+            let rot = cubecorr::align::least_squares_rotation(&tru, &pred);
+            let (axis, ang) = cubecorr::align::axis_angle(rot);
+            line += &format!(" | GT->pred rigid {:.0} deg about ({:.2},{:.2},{:.2})", ang.to_degrees(), axis.x, axis.y, axis.z);
+            println!("{line}");
+        }
+    }
+}

@@ -1,0 +1,146 @@
+//! Choosing between rotation candidates by how well the registered maps carry a shape's extremities (head,
+//! hands, feet, tail tips: the few most prominent maxima of a heat kernel signature channel) onto the other
+//! shape's extremities.
+//!
+//! Why: a human body is nearly symmetric under a half turn about its vertical axis (front to back together
+//! with left to right; a proper rotation, so the sphere maps cannot rule it out). On such pairs the
+//! alignment returns both the right rotation and that half turn, with correlations within 2%, and after
+//! registration the half turn often has the *smaller* signal residual: the base method's choice picked it on
+//! TOSCA david0 -> david1 and michael13 -> michael18 (mean NGE 0.36 and 0.38 instead of 0.084 and 0.067).
+//! The half turn cannot carry the feet (toes forward) and the face onto their counterparts, so the
+//! extremities of its map land farther from the other shape's extremities. docs/registration.md section 6
+//! has the measurements behind this criterion and the decision rule of the pipeline.
+//!
+//! Conventions: extremities are vertex indices; distances are Euclidean on the mesh, divided by the square
+//! root of that mesh's area (dimensionless, like the NGE).
+
+use crate::math::{Real, Vec3};
+use crate::TriMesh;
+
+/// Radius, in units of sqrt(mesh area), within which an extremity is the largest signal value (0.25).
+/// Measured on TOSCA humans: 4-5 extremities (head, hands, feet) at this radius; 13-15 (every finger-sized
+/// bump) at 0.1, where the criterion stops telling the candidates apart.
+pub const EXTREMITY_RADIUS: Real = 0.25;
+
+/// The vertices where `signal` (#V) is strictly the largest value within Euclidean distance `radius` (model
+/// units), in increasing index order. Ties keep the lower index. Non-finite values are never extremities.
+///
+/// Cost: one pass over the edges to find the 1-ring maxima, then one pass over the vertices per 1-ring
+/// maximum (there are few).
+pub fn signal_extremities(mesh: &TriMesh, signal: &[Real], radius: Real) -> Vec<usize> {
+    let n = mesh.vertex_count().min(signal.len());
+    // 1-ring maxima: no neighbour is larger (ties broken by index)
+    let mut is_max: Vec<bool> = (0..n).map(|i| signal[i].is_finite()).collect();
+    let beats = |a: usize, b: usize| signal[a] > signal[b] || (signal[a] == signal[b] && a < b);
+    for f in &mesh.faces {
+        for k in 0..3 {
+            let (a, b) = (f[k], f[(k + 1) % 3]);
+            if a >= n || b >= n {
+                continue;
+            }
+            if beats(a, b) {
+                is_max[b] = false;
+            } else {
+                is_max[a] = false;
+            }
+        }
+    }
+    let p = &mesh.positions;
+    (0..n)
+        .filter(|&i| is_max[i])
+        .filter(|&i| (0..n).all(|j| j == i || !signal[j].is_finite() || (p[j] - p[i]).length() > radius || beats(i, j)))
+        .collect()
+}
+
+/// The index of the vertex of `positions` nearest to `q` (brute force; `positions` non-empty).
+fn nearest_vertex(positions: &[Vec3], q: Vec3) -> usize {
+    let mut best = (0, Real::MAX);
+    for (i, p) in positions.iter().enumerate() {
+        let d = (*p - q).length_squared();
+        if d < best.1 {
+            best = (i, d);
+        }
+    }
+    best.0
+}
+
+/// Mean over `from_extremities` of the distance on `onto` from the image of the extremity (the vertex of
+/// `onto` whose registered sphere position is nearest) to the nearest of `onto_extremities`, in units of
+/// sqrt(area of `onto`). `from_sphere`, `onto_sphere`: registered sphere positions (#V of each mesh).
+/// `NaN` when either extremity set is empty.
+fn one_sided(from_sphere: &[Vec3], from_extremities: &[usize], onto: &TriMesh, onto_sphere: &[Vec3], onto_extremities: &[usize]) -> Real {
+    if from_extremities.is_empty() || onto_extremities.is_empty() || onto_sphere.is_empty() {
+        return Real::NAN;
+    }
+    let scale = onto.area().sqrt();
+    let sum: Real = from_extremities
+        .iter()
+        .map(|&e| {
+            let image = onto.positions[nearest_vertex(onto_sphere, from_sphere[e])];
+            onto_extremities.iter().map(|&o| (onto.positions[o] - image).length()).fold(Real::MAX, Real::min) / scale
+        })
+        .sum();
+    sum / from_extremities.len() as Real
+}
+
+/// Symmetric extremity mismatch of a registration: the mean of the source-to-target and target-to-source
+/// one-sided distances from mapped extremities to the nearest extremity of the other shape (each in units of
+/// sqrt(area) of the shape it is measured on). 0 when every extremity lands on one; smaller is better. `NaN`
+/// when a shape has no extremity.
+///
+/// - `source`, `target`: the meshes; `source_sphere`, `target_sphere`: their registered sphere positions
+///   (#V_s, #V_t unit vectors, in the common frame of the registration);
+/// - `source_extremities`, `target_extremities`: from [`signal_extremities`].
+pub fn extremity_mismatch(
+    source: &TriMesh,
+    source_sphere: &[Vec3],
+    source_extremities: &[usize],
+    target: &TriMesh,
+    target_sphere: &[Vec3],
+    target_extremities: &[usize],
+) -> Real {
+    0.5 * (one_sided(source_sphere, source_extremities, target, target_sphere, target_extremities)
+        + one_sided(target_sphere, target_extremities, source, source_sphere, source_extremities))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::generate::icosphere;
+
+    #[test]
+    fn extremities_are_the_isolated_maxima() {
+        let mesh = icosphere(3);
+        // two bumps: at +z (height 1) and at +x (height 0.5); radius 0.5 separates them
+        let signal: Vec<f64> = mesh
+            .positions
+            .iter()
+            .map(|p| (-(*p - Vec3::Z).length_squared() * 8.0).exp() + 0.5 * (-(*p - Vec3::X).length_squared() * 8.0).exp())
+            .collect();
+        let ext = signal_extremities(&mesh, &signal, 0.5);
+        assert_eq!(ext.len(), 2, "{ext:?}");
+        let tops: Vec<Vec3> = ext.iter().map(|&i| mesh.positions[i]).collect();
+        assert!(tops.iter().any(|p| (*p - Vec3::Z).length() < 0.1) && tops.iter().any(|p| (*p - Vec3::X).length() < 0.1));
+        // a radius reaching from one bump to the other keeps only the higher one
+        let ext = signal_extremities(&mesh, &signal, 2.5);
+        assert_eq!(ext.len(), 1);
+        assert!((mesh.positions[ext[0]] - Vec3::Z).length() < 0.1);
+        // non-finite values are never extremities
+        assert!(signal_extremities(&mesh, &vec![f64::NAN; mesh.vertex_count()], 0.3).is_empty());
+    }
+
+    #[test]
+    fn mismatch_is_zero_for_the_identity_and_grows_with_a_wrong_turn() {
+        let mesh = icosphere(3);
+        let signal: Vec<f64> = mesh.positions.iter().map(|p| (-(*p - Vec3::Z).length_squared() * 8.0).exp() + 0.8 * (-(*p - Vec3::X).length_squared() * 8.0).exp()).collect();
+        let ext = signal_extremities(&mesh, &signal, 0.5);
+        assert_eq!(ext.len(), 2);
+        let sphere: Vec<Vec3> = mesh.positions.iter().map(|p| p.normalize()).collect();
+        assert!(extremity_mismatch(&mesh, &sphere, &ext, &mesh, &sphere, &ext) < 1e-12);
+        // a half turn about y takes +z to -z and +x to -x: both extremities land far from any extremity
+        let turned: Vec<Vec3> = sphere.iter().map(|p| Vec3::new(-p.x, p.y, -p.z)).collect();
+        let wrong = extremity_mismatch(&mesh, &turned, &ext, &mesh, &sphere, &ext);
+        assert!(wrong > 0.2, "{wrong}");
+        assert!(extremity_mismatch(&mesh, &sphere, &[], &mesh, &sphere, &ext).is_nan());
+    }
+}
