@@ -1026,10 +1026,9 @@ fn block_layout(n: usize, nev: usize, m: usize) -> Option<(usize, usize)> {
 
 /// `C = V^T X` for the first `cols` columns of the column-major basis `v` (`n` rows) and the block `x`
 /// (`n x LANCZOS_BLOCK`); `c` is column-major `cols x LANCZOS_BLOCK`. Row panels of [`GS_PANEL`] rows keep
-/// the panel of `X` in L1 cache while the basis streams through once; within a panel each basis column is
-/// dotted with all block columns (eight-lane accumulators the compiler vectorises) and the panel sums are
-/// added to `C` in panel order. Sequential and deterministic.
-#[inline(always)]
+/// the panel of `X` and of the current basis column in L1 cache while the basis streams through once;
+/// within a panel each dot product uses eight lane accumulators (the loop vectorises), reduced pairwise
+/// and added to `C` in panel order. Sequential and deterministic.
 fn block_tmul_generic(v: &[f64], n: usize, cols: usize, x: &[f64], c: &mut [f64]) {
     const B: usize = LANCZOS_BLOCK;
     const L: usize = 8;
@@ -1038,23 +1037,17 @@ fn block_tmul_generic(v: &[f64], n: usize, cols: usize, x: &[f64], c: &mut [f64]
     while r0 < n {
         let rows = GS_PANEL.min(n - r0);
         let full = rows / L * L;
-        let xs: [&[f64]; B] = std::array::from_fn(|q| &x[q * n + r0..q * n + r0 + rows]);
         for j in 0..cols {
             let vj = &v[j * n + r0..j * n + r0 + rows];
-            let mut acc = [[0.0f64; L]; B];
-            let mut r = 0;
-            while r < full {
-                let vv: &[f64; L] = vj[r..r + L].try_into().unwrap();
-                for (aq, xq) in acc.iter_mut().zip(&xs) {
-                    let xq: &[f64; L] = xq[r..r + L].try_into().unwrap();
+            for q in 0..B {
+                let xq = &x[q * n + r0..q * n + r0 + rows];
+                let mut a = [0.0f64; L];
+                for (vv, xx) in vj[..full].chunks_exact(L).zip(xq[..full].chunks_exact(L)) {
                     for l in 0..L {
-                        aq[l] += vv[l] * xq[l];
+                        a[l] += vv[l] * xx[l];
                     }
                 }
-                r += L;
-            }
-            for (q, (aq, xq)) in acc.iter().zip(&xs).enumerate() {
-                let mut t = ((aq[0] + aq[4]) + (aq[1] + aq[5])) + ((aq[2] + aq[6]) + (aq[3] + aq[7]));
+                let mut t = ((a[0] + a[4]) + (a[1] + a[5])) + ((a[2] + a[6]) + (a[3] + a[7]));
                 for rr in full..rows {
                     t += vj[rr] * xq[rr];
                 }
@@ -1071,7 +1064,6 @@ const GS_PANEL: usize = 512;
 
 /// `X -= V C` for the first `cols` columns of `v` and `c` column-major `cols x LANCZOS_BLOCK`, in row
 /// panels so the block of `X` stays in L1 cache while the basis streams through once.
-#[inline(always)]
 fn block_sub_generic(v: &[f64], n: usize, cols: usize, c: &[f64], x: &mut [f64]) {
     const B: usize = LANCZOS_BLOCK;
     const P: usize = 256;
