@@ -181,7 +181,7 @@ fn main() {
         let bb = mt.bounding_box().unwrap();
         println!("target extent {:?}", bb.max - bb.min);
         println!("{a} -> {b}: {} candidates (prepared in {:.1} s)", cands.len(), t0.elapsed().as_secs_f64());
-        if cands.len() < 2 {
+        if cands.len() < 2 && std::env::var("ALL").is_err() {
             continue;
         }
         let reg_opts = opts.registration_options();
@@ -212,6 +212,22 @@ fn main() {
             for _ in 0..opts.selection_levels {
                 r.run_level(&Progress::none()).unwrap();
             }
+            // REALIGN: the rigid part of the coarse registration folded into the rotation, then registered again
+            let realigned = if std::env::var("REALIGN").is_ok() {
+                let rs = cubecorr::align::least_squares_rotation(&rotated, r.src_positions());
+                let rt = cubecorr::align::least_squares_rotation(&tgt.sphere, r.tgt_positions());
+                let rot2 = rt.transpose() * rs * c.rotation;
+                let rotated2: Vec<Vec3> = src.sphere.iter().map(|p| (rot2 * *p).normalize()).collect();
+                let mut r2 = Registrar::new(&rotated2, &ms.faces, &src.channels, &tgt.sphere, &mt.faces, &tgt.channels, &reg_opts).unwrap();
+                r2.run_all(&Progress::none()).unwrap();
+                let reg2 = r2.finish();
+                let loc2 = MeshLocator::new(&reg2.tgt_positions, &mt.faces);
+                let fwd2: Vec<_> = reg2.src_positions.iter().map(|p| loc2.nearest_point(*p)).collect();
+                let e2 = evaluate_forward_with(&mt, &geo_t, &fwd2, &vec![false; fwd2.len()], &gt, &Progress::none()).unwrap();
+                format!(" | realigned by {:.1} deg: NGE {:.4}", cubecorr::align::axis_angle(rot2 * c.rotation.transpose()).1.to_degrees(), e2.all.mean)
+            } else {
+                String::new()
+            };
             line += &format!(" | coarse sym {:.4} dist {:.4} curv {:.3} ext {:.4}", r.symmetric_residual(), distortion(&r), curv(&r), ext(&r));
             r.run_all(&Progress::none()).unwrap();
             line += &format!(" | final sym {:.4} dist {:.4} curv {:.3} ext {:.4}", r.symmetric_residual(), distortion(&r), curv(&r), ext(&r));
@@ -223,8 +239,6 @@ fn main() {
             // which rigid motion of the target takes ground-truth points to predicted points
             let (src_idx, tgt_idx) = gt.resolve(ms.vertex_count(), mt.vertex_count()).unwrap();
             let c = mt.area_centroid();
-            let pred: Vec<Vec3> = src_idx.iter().map(|&s| loc.point(fwd[s]) - c).collect();
-            let _ = &pred;
             let pred: Vec<Vec3> = src_idx
                 .iter()
                 .map(|&s| {
@@ -237,7 +251,7 @@ fn main() {
             let rot = cubecorr::align::least_squares_rotation(&tru, &pred);
             let (axis, ang) = cubecorr::align::axis_angle(rot);
             line += &format!(" | GT->pred rigid {:.0} deg about ({:.2},{:.2},{:.2})", ang.to_degrees(), axis.x, axis.y, axis.z);
-            println!("{line}");
+            println!("{line}{realigned}");
         }
     }
 }

@@ -106,6 +106,14 @@ pub struct MatchOptions {
     pub channels: ChannelKind,
     /// How the rotation candidate to finish is chosen after the selection levels. Default `extremities`.
     pub selection: SelectionCriterion,
+    /// Rigid corrections after the selection levels: each folds the rigid part of the kept candidate's
+    /// coarse registration into its rotation (the least-squares rotations of the source and of the target
+    /// sphere from where they started to where the coarse flow moved them) and registers the coarse levels
+    /// again from the corrected rotation; the last one goes on through every level. 0 = off. Default 1:
+    /// on the first 16 + 16 Sumner pairs mean NGE cat 0.0331 -> 0.0311, lion 0.0358 -> 0.0313 (19 pairs
+    /// better, 1 worse; docs/registration.md section 7), for the cost of the coarse levels once more. Needs
+    /// `selection_levels` between 1 and the number of levels minus 1 (otherwise no correction is made).
+    pub realign: usize,
     /// Area distortion (standard deviation over faces of the log area ratio, dimensionless) down to which the
     /// sphere map's authalic stage runs before registration ([`crate::sphere::AuthalicOptions`]'s
     /// `distortion_target`). Default 0.1, half the sphere map's own default: the flow converges much better
@@ -138,6 +146,7 @@ impl Default for MatchOptions {
             selection_levels: 2,
             channels: ChannelKind::default(),
             selection: SelectionCriterion::default(),
+            realign: 1,
             sphere_distortion: 0.1,
         }
     }
@@ -285,8 +294,11 @@ pub struct MatchReport {
     pub candidates: Vec<CandidateReport>,
     /// Index into `candidates` of the one kept.
     pub chosen: usize,
-    /// The kept rotation (row-major), mapping the source sphere onto the target sphere.
+    /// The kept rotation (row-major), mapping the source sphere onto the target sphere: the chosen
+    /// candidate's, corrected by [`MatchOptions::realign`] when on.
     pub rotation: [[f64; 3]; 3],
+    /// Angle of the [`MatchOptions::realign`] corrections together, degrees (0 when off).
+    pub realign_degrees: f64,
     /// Map quality figures.
     pub bijectivity: Bijectivity,
     /// Where the flow ran: "gpu" when every solve of the run ran on the GPU, else "cpu" (also after a
@@ -643,7 +655,14 @@ pub async fn match_prepared_async(
 
     let reg_opts = options.registration_options();
     let nlev = reg_opts.levels.len();
-    let coarse = if options.selection_levels == 0 || candidates.len() < 2 { nlev } else { options.selection_levels.min(nlev) };
+    let realign = options.realign > 0 && options.selection_levels > 0 && options.selection_levels < nlev;
+    let coarse = if realign {
+        options.selection_levels
+    } else if options.selection_levels == 0 || candidates.len() < 2 {
+        nlev
+    } else {
+        options.selection_levels.min(nlev)
+    };
     let rotated: Vec<Vec<Vec3>> = candidates.iter().map(|c| rotate(&src.sphere, c.rotation)).collect();
     let mut regs = Vec::with_capacity(candidates.len());
     for (ci, rot) in rotated.iter().enumerate() {
@@ -669,6 +688,26 @@ pub async fn match_prepared_async(
     let chosen = choose_candidate(&scores, &mismatches, options.selection)
         .ok_or_else(|| Error::InvalidOption { name: "max_candidates", message: "no rotation candidate".into() })?;
     let mut best = regs.swap_remove(chosen);
+    let mut rotation = candidates[chosen].rotation;
+    let mut realign_degrees = 0.0;
+    if realign {
+        let mut start_positions = rotated[chosen].clone();
+        // progress holds still during the repeated coarse levels (cancelling still works)
+        let hold = progress_scaled(progress, coarse as f64 / nlev as f64, 0.0);
+        for pass in 0..options.realign {
+            if pass > 0 {
+                for _ in 0..coarse {
+                    run_level(&mut best, engine, &Progress::new(&hold)).await?;
+                }
+            }
+            let moved_source = align::least_squares_rotation(&start_positions, best.src_positions());
+            let moved_target = align::least_squares_rotation(&tgt.sphere, best.tgt_positions());
+            rotation = moved_target.transpose() * moved_source * rotation;
+            start_positions = rotate(&src.sphere, rotation);
+            best = optical_flow::Registrar::new(&start_positions, &source.faces, &src.channels, &tgt.sphere, &target.faces, &tgt.channels, &reg_opts)?;
+        }
+        realign_degrees = align::axis_angle(rotation * candidates[chosen].rotation.transpose()).1.to_degrees();
+    }
     let rest = 1.0 - coarse as f64 / nlev as f64;
     let sub = progress_scaled(progress, 1.0 - rest, rest);
     while !best.is_done() {
@@ -716,7 +755,8 @@ pub async fn match_prepared_async(
         stage_seconds,
         sphere: [src.sphere_diagnostics.clone(), tgt.sphere_diagnostics.clone()],
         chosen,
-        rotation: rows(candidates[chosen].rotation),
+        rotation: rows(rotation),
+        realign_degrees,
         candidates: reports,
         bijectivity: bijectivity(source, &forward_vertices, &backward_vertices, target.vertex_count()),
         flow_device: if gpu_solves > 0 && cpu_solves == 0 { "gpu" } else { "cpu" }.into(),
@@ -731,7 +771,7 @@ pub async fn match_prepared_async(
         backward_vertices,
         source_sphere: reg.src_positions,
         target_sphere: reg.tgt_positions,
-        source_sphere_initial: rotate(&src.sphere, candidates[chosen].rotation),
+        source_sphere_initial: rotate(&src.sphere, rotation),
         target_sphere_initial: tgt.sphere.clone(),
         report,
     })
