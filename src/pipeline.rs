@@ -346,22 +346,14 @@ pub struct MatchResult {
 #[serde(rename_all = "snake_case")]
 pub enum SelectionCriterion {
     /// The smallest extremity mismatch ([`crate::candidate_selection::extremity_mismatch`]: how far the mapped
-    /// extremities of the finest HKS channel land from the other shape's, in units of sqrt(area)) among the
-    /// candidates whose residual is at most [`SELECTION_RESIDUAL_GATE`] times the best; candidates within
-    /// [`SELECTION_TIE`] of the best mismatch are decided by the residual. Default: on TOSCA humans the
+    /// extremities of the finest HKS channel land from the other shape's, in units of sqrt(area)); candidates
+    /// within [`SELECTION_TIE`] of the best are decided by the residual. Default: on TOSCA humans the
     /// residual alone picks the half turn front-to-back (docs/registration.md section 6).
     #[default]
     Extremities,
     /// The smallest symmetric signal residual (the base method's choice).
     Residual,
 }
-
-/// Under [`SelectionCriterion::Extremities`], candidates whose selection residual exceeds this factor times
-/// the best residual are not considered: a residual that much larger is decisive (measured: the right
-/// candidate's residual was at most 1.58 times the best on the pairs the mismatch decided rightly; wrong
-/// picks by mismatch against residual ratios 1.83 (michael15 -> michael5) and 1.96 (Sumner lion-05 -> lion-09,
-/// equirectangular grid); docs/registration.md section 6).
-pub const SELECTION_RESIDUAL_GATE: Real = 1.7;
 
 /// Extremity mismatches closer than this (units of sqrt(area)) count as a tie under
 /// [`SelectionCriterion::Extremities`], decided by the residual.
@@ -583,19 +575,16 @@ pub fn match_prepared_with(
 }
 
 /// The candidate to finish: under [`SelectionCriterion::Extremities`] the smallest finite extremity
-/// mismatch among the candidates within [`SELECTION_RESIDUAL_GATE`] of the best residual, ties (within
-/// [`SELECTION_TIE`]) decided by the residual, and the residual alone when no such mismatch is finite; under [`SelectionCriterion::Residual`] the smallest residual. `None` when there is no candidate.
+/// mismatch, ties (within [`SELECTION_TIE`]) decided by the residual, and the residual alone when no mismatch
+/// is finite; under [`SelectionCriterion::Residual`] the smallest residual. `None` when there is no candidate.
 fn choose_candidate(residuals: &[f64], mismatches: &[f64], criterion: SelectionCriterion) -> Option<usize> {
     let by_residual = |set: &mut dyn Iterator<Item = usize>| set.min_by(|&a, &b| residuals[a].total_cmp(&residuals[b]));
-    let best_residual = by_residual(&mut (0..residuals.len()))?;
-    let gate = SELECTION_RESIDUAL_GATE * residuals[best_residual];
-    let considered: Vec<usize> = (0..residuals.len()).filter(|&i| residuals[i] <= gate && mismatches[i].is_finite()).collect();
-    let best_mismatch = considered.iter().map(|&i| mismatches[i]).fold(f64::INFINITY, f64::min);
+    let best_mismatch = mismatches.iter().copied().filter(|m| m.is_finite()).fold(f64::INFINITY, f64::min);
     match criterion {
         SelectionCriterion::Extremities if best_mismatch.is_finite() => {
-            by_residual(&mut considered.into_iter().filter(|&i| mismatches[i] <= best_mismatch + SELECTION_TIE))
+            by_residual(&mut (0..residuals.len()).filter(|&i| mismatches[i] <= best_mismatch + SELECTION_TIE))
         }
-        _ => Some(best_residual),
+        _ => by_residual(&mut (0..residuals.len())),
     }
 }
 
@@ -1031,9 +1020,6 @@ mod tests {
         assert_eq!(choose_candidate(&residuals, &[0.10, 0.05, 0.2], SelectionCriterion::Residual), Some(0));
         // the smallest mismatch wins over a smaller residual
         assert_eq!(choose_candidate(&residuals, &[0.10, 0.05, 0.2], SelectionCriterion::Extremities), Some(1));
-        // ... but not over a residual more than SELECTION_RESIDUAL_GATE times smaller
-        assert_eq!(choose_candidate(&[0.20, 0.35, 0.22], &[0.10, 0.05, 0.2], SelectionCriterion::Extremities), Some(0));
-        assert_eq!(choose_candidate(&[0.20, 0.33, 0.22], &[0.10, 0.05, 0.2], SelectionCriterion::Extremities), Some(1));
         // mismatches within the tie margin: the residual decides among them (not among the rest)
         assert_eq!(choose_candidate(&residuals, &[0.052, 0.05, 0.2], SelectionCriterion::Extremities), Some(0));
         assert_eq!(choose_candidate(&residuals, &[0.2, 0.05, 0.052], SelectionCriterion::Extremities), Some(2));
