@@ -4,15 +4,21 @@
 //!
 //! `cargo run --release --example candidate_lab` with `PAIRS` (comma-separated `a:b` TOSCA-5k names, e.g.
 //! `david0:david1`; `cat-01:cat-05` style names are read from Sumner with the identity ground truth) and
-//! `MATCH` (JSON `MatchOptions`, default `{}`).
+//! `MATCH` (JSON `MatchOptions`, default `{}`). Further env: `ALL` (also pairs with one candidate),
+//! `REALIGN` (also register again from the rigidly corrected rotation, as `MatchOptions::realign` does),
+//! `EXT_R` / `EXT_CHANNEL` (extremity radius in sqrt(area), channel index; defaults as the pipeline),
+//! `CURV_T` (smoothing time of the mean curvature, unit-area units, default 1e-3).
 //!
-//! Criteria: `sym` = symmetric signal residual (the pipeline's); `dist` = geodesic distortion: mean
+//! Criteria: `sym` = symmetric signal residual; `dist` = geodesic distortion: mean
 //! |d_S(a, b) - d_T(f(a), f(b))| over pairs of 64 farthest-point samples, each side normalised by the square
-//! root of its area (f = nearest vertex on the registered target sphere).
+//! root of its area (f = nearest vertex on the registered target sphere); `curv` = area-weighted
+//! correlation of the smoothed mean curvature with the target's pulled back through the map; `ext` = the
+//! pipeline's extremity mismatch (`candidate_selection::extremity_mismatch`).
 
 use std::time::Instant;
 
 use cubecorr::align::{rotation_candidates_multi, AlignOptions};
+use cubecorr::candidate_selection::{extremity_mismatch, signal_extremities, EXTREMITY_RADIUS};
 use cubecorr::eval::{GeodesicSolver, GroundTruth, HeatGeodesics, HeatOptions};
 use cubecorr::evaluate::evaluate_forward_with;
 use cubecorr::math::Vec3;
@@ -90,14 +96,6 @@ fn mean_curvature(mesh: &TriMesh, t: f64) -> Vec<f64> {
     rhs
 }
 
-/// Local maxima of `signal`: vertices whose value is the largest within Euclidean distance `radius`.
-fn local_maxima(mesh: &TriMesh, signal: &[f64], radius: f64) -> Vec<usize> {
-    let p = &mesh.positions;
-    (0..p.len())
-        .filter(|&i| (0..p.len()).all(|j| j == i || (p[j] - p[i]).length() > radius || signal[j] < signal[i]))
-        .collect()
-}
-
 /// Area-weighted correlation of `a` and `b` (weights `w`).
 fn correlation(a: &[f64], b: &[f64], w: &[f64]) -> f64 {
     let sw: f64 = w.iter().sum();
@@ -137,29 +135,11 @@ fn main() {
         let ht = mean_curvature(&mt, curv_t);
         let ws = cubecorr::operators::lumped_mass(&ms);
         let chan: usize = std::env::var("EXT_CHANNEL").ok().and_then(|s| s.parse().ok()).unwrap_or(src.channels.len() - 1);
-        let ext_r: f64 = std::env::var("EXT_R").ok().and_then(|s| s.parse().ok()).unwrap_or(0.1);
-        let ext_s = local_maxima(&ms, &src.channels[chan], ext_r * ms.area().sqrt());
-        let ext_t = local_maxima(&mt, &tgt.channels[chan], ext_r * mt.area().sqrt());
+        let ext_r: f64 = std::env::var("EXT_R").ok().and_then(|s| s.parse().ok()).unwrap_or(EXTREMITY_RADIUS);
+        let ext_s = signal_extremities(&ms, &src.channels[chan], ext_r * ms.area().sqrt());
+        let ext_t = signal_extremities(&mt, &tgt.channels[chan], ext_r * mt.area().sqrt());
         println!("extrema: source {} target {}", ext_s.len(), ext_t.len());
-        // one-sided mean distance from the images of `from_ext` to the nearest of `onto_ext`, / sqrt(area)
-        let one_side = |from_pos: &[Vec3], from_ext: &[usize], onto: &TriMesh, onto_pos: &[Vec3], onto_ext: &[usize]| {
-            let loc = MeshLocator::new(onto_pos, &onto.faces);
-            let scale = onto.area().sqrt();
-            let ds: Vec<f64> = from_ext
-                .iter()
-                .map(|&s| {
-                    let sp = loc.nearest_point(from_pos[s]);
-                    let f = onto.faces[sp.face];
-                    let q: Vec3 = (0..3).map(|k| sp.bary[k] * onto.positions[f[k]]).sum();
-                    onto_ext.iter().map(|&e| (onto.positions[e] - q).length()).fold(f64::MAX, f64::min) / scale
-                })
-                .collect();
-            ds.iter().sum::<f64>() / ds.len().max(1) as f64
-        };
-        let ext = |r: &Registrar| {
-            0.5 * (one_side(r.src_positions(), &ext_s, &mt, r.tgt_positions(), &ext_t)
-                + one_side(r.tgt_positions(), &ext_t, &ms, r.src_positions(), &ext_s))
-        };
+        let ext = |r: &Registrar| extremity_mismatch(&ms, r.src_positions(), &ext_s, &mt, r.tgt_positions(), &ext_t);
         let curv = |r: &Registrar| {
             let loc = MeshLocator::new(r.tgt_positions(), &mt.faces);
             let pulled: Vec<f64> = r
