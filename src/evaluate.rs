@@ -75,7 +75,7 @@ pub fn evaluate_forward_with<G: GeodesicSolver + ?Sized>(
         cqc_border: cqc_curve(&border_errors, CQC_MAX_R, CQC_SAMPLES),
         per_vertex,
         geodesics: match geo.method_name() {
-            "heat method" => "heat method (Crane et al. 2013), t = mean edge length^2; about 1% mean relative error",
+            "heat method" => "heat method (Crane et al. 2013) on the intrinsic Delaunay triangulation, t = mean edge length^2; about 1-3% mean relative error",
             other => other,
         },
     })

@@ -3,6 +3,8 @@
 //! - unit icospheres (subdivision levels 3, 4, 5: 642, 2562, 10242 vertices) against the great-circle
 //!   distance `acos(a . b)`;
 //! - a flat, irregular (jittered) 41 x 41 patch against the Euclidean distance, source at the centre;
+//! - a flat strip of obtuse (126.9 deg) triangles, 80 edge lengths across, against the Euclidean distance (the
+//!   case the intrinsic Delaunay triangulation is for);
 //! - fast marching and Dijkstra as references, symmetry `d(a, b) ~ d(b, a)`.
 //!
 //! Run with `cargo test --test geodesic -- --nocapture` to see the measured error figures.
@@ -265,4 +267,67 @@ fn accuracy_by_distance_from_the_source() {
         assert!(eh < if k == 0 { 0.20 } else if k < 4 { 0.10 } else { 0.03 }, "ring {k}: heat {eh}");
         assert!(ef < 0.005, "ring {k}: fast marching {ef}");
     }
+}
+
+/// Flat strip mesh of `rows` x `cols` isosceles triangles with base 1 and height `height` (alternate rows
+/// shifted by half a base): for `height` < 0.5 every interior edge along the rows is opposite two obtuse
+/// angles (126.9 deg at 0.25), i.e. the mesh is not Delaunay and the cotan weights of those edges are negative,
+/// as on the Sumner poses.
+fn obtuse_strip(rows: usize, cols: usize, height: f64) -> TriMesh {
+    let mut positions = Vec::new();
+    for j in 0..=rows {
+        let shift = if j % 2 == 1 { 0.5 } else { 0.0 };
+        for i in 0..=cols {
+            positions.push(Vec3::new(i as f64 + shift, j as f64 * height, 0.0));
+        }
+    }
+    let id = |i: usize, j: usize| j * (cols + 1) + i;
+    let mut faces = Vec::new();
+    for j in 0..rows {
+        for i in 0..cols {
+            if j % 2 == 0 {
+                // row j unshifted, row j + 1 shifted right by 1/2
+                faces.push([id(i, j), id(i + 1, j), id(i, j + 1)]);
+                if i + 1 < cols {
+                    faces.push([id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)]);
+                }
+            } else {
+                faces.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+                faces.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+            }
+        }
+    }
+    TriMesh::new(positions, faces)
+}
+
+#[test]
+fn heat_method_on_an_obtuse_mesh() {
+    // The heat method runs on the intrinsic Delaunay triangulation by default and stays accurate where the
+    // mesh's own cotan weights are negative; on the mesh's own triangles its far field breaks down, and fast
+    // marching (whose obtuse triangles fall back to edge updates) overestimates. Bounds asserted for the
+    // default; the other two are printed (measured: 46% and 12% mean).
+    let mesh = obtuse_strip(160, 40, 0.25);
+    let source = 0;
+    let ps = mesh.positions[source];
+    let exact: Vec<f64> = mesh.positions.iter().map(|p| (*p - ps).length()).collect();
+    let h = mesh.mean_edge_length();
+    let far = exact.iter().cloned().fold(0.0, f64::max) / h;
+    assert!(far > 60.0, "the test needs a far field: {far} h");
+    let run = |opts: HeatOptions| relative_errors(&HeatGeodesics::new(&mesh, &opts).unwrap().distances_from(&[source]).unwrap(), &exact, 5.0 * h);
+    let (mean, max) = run(HeatOptions::default());
+    let (ext_mean, ext_max) = run(HeatOptions { intrinsic_delaunay: false, ..HeatOptions::default() });
+    let (fm_mean, fm_max) = relative_errors(&fast_marching_distances(&mesh, &[source]).unwrap(), &exact, 5.0 * h);
+    println!(
+        "obtuse strip {} vertices (126.9 deg angles), farthest vertex {far:.0} h: heat method mean {:.2}% max(d>5h) {:.2}%; \
+         on the mesh's own triangles mean {:.2}% max {:.2}%; fast marching mean {:.2}% max {:.2}%",
+        mesh.vertex_count(),
+        100.0 * mean,
+        100.0 * max,
+        100.0 * ext_mean,
+        100.0 * ext_max,
+        100.0 * fm_mean,
+        100.0 * fm_max
+    );
+    assert!(mean < 0.01, "heat method mean relative error {mean}");
+    assert!(max < 0.08, "heat method max relative error {max}");
 }

@@ -5,7 +5,7 @@
 //! the heat method). A benchmark that evaluates 8 sources x 2 grids onto each Sumner target would repeat the
 //! same #V_t fields 16 times; with a table they are computed once. Memory: #sources x #V x 4 bytes (the
 //! fields are stored as `f32`: 208 MB for all 7207 fields of a Sumner cat). The `f32` rounding (relative
-//! 6e-8) is far below the heat method's own error (about 1%).
+//! 6e-8) is far below the heat method's own error (about 1-3%).
 
 use super::GeodesicSolver;
 use crate::math::Real;

@@ -9,22 +9,33 @@
 //!    positive semi-definite `S`);
 //! 4. shifts `phi` so that the sources are at distance 0.
 //!
-//! `S` is the textbook cotangent stiffness ([`crate::operators::cotan_stiffness`], PSD), `M` the lumped
-//! (default) or consistent mass. Both systems are factored once in [`HeatGeodesics::new`]; every source then
-//! costs two sparse triangular solve pairs and two `O(#F)` loops. Many sources are solved in blocks of columns
-//! ([`HeatGeodesics::for_each_field`]). The Poisson system `S phi = b` is singular (constants); it is made
-//! definite by pinning vertex 0 (its row and column replaced by the identity, `b_0 = 0`, exact because
+//! `S` is the cotangent stiffness and `M` the lumped (default) or consistent mass of the mesh's **intrinsic
+//! Delaunay triangulation** ([`crate::operators::IntrinsicTriangulation`], default; [`HeatOptions`] can run on
+//! the mesh's own triangles instead). Both systems are factored once in [`HeatGeodesics::new`]; every source
+//! then costs two sparse triangular solve pairs and two `O(#F)` loops. Many sources are solved in blocks of
+//! columns ([`HeatGeodesics::for_each_field`]). The Poisson system `S phi = b` is singular (constants); it is
+//! made definite by pinning vertex 0 (its row and column replaced by the identity, `b_0 = 0`, exact because
 //! `sum_i b_i = 0`) plus a negligible `1e-12`-relative mass regularisation that keeps factorisation defined on
 //! any further connected components.
+//!
+//! Why intrinsic Delaunay: on a mesh with obtuse triangles the cotangent weights of many edges are negative,
+//! `M + t S` is no M-matrix, and far from the source (where the heat is below the solve's round-off) the heat
+//! step changes sign and the normalised gradient points anywhere. On the Sumner cat-01 (7207 vertices) the
+//! distances from three sources came out 24%, 15% and 43% short on average (mean relative error against fast
+//! marching on the twice-subdivided mesh), up to 0.7-1.2 sqrt(area) short at the far end; on the intrinsic
+//! Delaunay triangulation the mean relative error is 1.3-2.9% there (`GEODESIC_CHECK=cat-01 cargo run
+//! --release --example landmark_lab`). On meshes that are already Delaunay nothing changes.
 //!
 //! Accuracy (measured in `tests/geodesic.rs`, `t = mean_edge_length^2`, lumped mass; relative error
 //! `|d - d_exact| / d_exact`): unit icospheres with 642 / 2562 / 10242 vertices, mean 1.85% / 1.10% / 0.71%
 //! against the great-circle distance, largest beyond 5 edge lengths from the source about 3%; a flat jittered
-//! 41 x 41 patch, mean 1.6%, largest beyond 5 edges 4.0% (Neumann boundary). The heat method is too short next
-//! to the source: about 15% at one edge, 6% at 1-2 edges, 2% at 4-5 edges (10242-vertex sphere), and on
-//! regular grids 4-5% short along the grid axes at any distance. Not exactly symmetric: `d(a, b)` and
-//! `d(b, a)` agree to 0.6% of the distance (2562-vertex sphere). [`super::FastMarchingGeodesics`] is more
-//! accurate at short range on well-shaped meshes (0.3% mean on the 2562-vertex sphere).
+//! 41 x 41 patch, mean 1.4%, largest beyond 5 edges 3.4% (Neumann boundary); a flat strip of 126.9-degree
+//! triangles 80 edge lengths across, mean 0.32%, largest 5.7% (46% mean on the strip's own triangles, fast
+//! marching 12%). The heat method is too short next to the source: about 15% at one edge, 6% at 1-2 edges,
+//! 2% at 4-5 edges (10242-vertex sphere), and on regular grids 4-5% short along the grid axes at any
+//! distance. Not exactly symmetric: `d(a, b)` and `d(b, a)` agree to 0.6% of the distance (2562-vertex
+//! sphere). [`super::FastMarchingGeodesics`] is more accurate at short range on well-shaped meshes (0.3% mean
+//! on the 2562-vertex sphere) but overestimates on obtuse ones.
 //!
 //! # References
 //! K. Crane, C. Weischedel, M. Wardetzky, "Geodesics in Heat: A New Approach to Computing Distance Based on
@@ -36,7 +47,7 @@ use crate::error::{Error, MeshError, NumericalError, Result};
 use crate::math::{Real, Vec3};
 use crate::mesh::TriMesh;
 use crate::nearest_point::SurfacePoint;
-use crate::operators::{cotan_stiffness, lumped_mass, mass_matrix, MassKind, SparseCholesky};
+use crate::operators::{IntrinsicTriangulation, MassKind, SparseCholesky};
 use crate::progress::Progress;
 
 /// A geodesic distance solver that the evaluation functions ([`super::normalized_geodesic_errors`],
@@ -98,11 +109,18 @@ pub struct HeatOptions {
     /// Number of sources solved together in [`HeatGeodesics::for_each_field`] (right-hand-side columns per
     /// block). Default 32; must be >= 1. Memory: about `3 * block * #V` floats.
     pub block_columns: usize,
+    /// Run the method on the intrinsic Delaunay triangulation of the mesh
+    /// ([`crate::operators::IntrinsicTriangulation`]: same surface and vertices, edges flipped until every
+    /// edge is locally Delaunay) instead of the mesh's own triangles. Default true: on meshes with obtuse
+    /// triangles the extrinsic cotangent weights turn negative and the far field of the heat step breaks down
+    /// (Sumner cat-01: mean relative error 24-66% against a refined fast-marching reference, 1-2% with this
+    /// option; docs/bench.md "Geodesics"). On meshes that are already Delaunay nothing changes.
+    pub intrinsic_delaunay: bool,
 }
 
 impl Default for HeatOptions {
     fn default() -> Self {
-        Self { time_multiplier: 1.0, mass: MassKind::Lumped, block_columns: 32 }
+        Self { time_multiplier: 1.0, mass: MassKind::Lumped, block_columns: 32, intrinsic_delaunay: true }
     }
 }
 
@@ -113,7 +131,11 @@ impl Default for HeatOptions {
 pub struct HeatGeodesics {
     n: usize,
     positions: Vec<Vec3>,
+    /// The mesh's faces (#F): surface points and interpolation refer to them.
     faces: Vec<[usize; 3]>,
+    /// The faces the method runs on (#F): the intrinsic Delaunay triangulation's, or `faces`.
+    heat_faces: Vec<[usize; 3]>,
+    /// Area of each of `heat_faces`.
     face_areas: Vec<Real>,
     /// Gradient of each corner's hat function on each face, #F x 3 (1 / model units).
     grad_basis: Vec<[Vec3; 3]>,
@@ -122,6 +144,34 @@ pub struct HeatGeodesics {
     pin: usize,
     time: Real,
     block: usize,
+}
+
+/// Cotangent stiffness `S`, lumped mass (#V) and consistent mass of triangles given by their corner
+/// positions (`corners[f]`, any frame per face) and areas, on vertex indices `faces`.
+fn assemble(n: usize, faces: &[[usize; 3]], corners: &[[Vec3; 3]], areas: &[Real]) -> (CscMatrix<Real>, Vec<Real>, CscMatrix<Real>) {
+    let mut s = CooMatrix::new(n, n);
+    let mut m = CooMatrix::new(n, n);
+    let mut lumped = vec![0.0; n];
+    for ((face, p), &area) in faces.iter().zip(corners).zip(areas) {
+        if !(area > 0.0) {
+            continue;
+        }
+        for a in 0..3 {
+            let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+            // half the cotangent of the angle at corner a weights the opposite edge b c
+            let w = 0.5 * (p[b] - p[a]).dot(p[c] - p[a]) / (2.0 * area);
+            let (vb, vc) = (face[b], face[c]);
+            s.push(vb, vc, -w);
+            s.push(vc, vb, -w);
+            s.push(vb, vb, w);
+            s.push(vc, vc, w);
+            lumped[face[a]] += area / 3.0;
+            m.push(face[a], face[a], area / 6.0);
+            m.push(vb, vc, area / 12.0);
+            m.push(vc, vb, area / 12.0);
+        }
+    }
+    (CscMatrix::from(&s), lumped, CscMatrix::from(&m))
 }
 
 /// Sum of `alpha * a`, `beta * b` (optional) and a diagonal, as a CSC matrix.
@@ -186,11 +236,18 @@ impl HeatGeodesics {
             return Err(MeshError::DegenerateFace { face: 0, count: mesh.faces.len() }.into());
         }
 
+        // Per-face corner positions: the mesh's own triangles, or the intrinsic Delaunay triangles laid out in
+        // the plane (one frame per face; only dot products within a face are used below).
+        let (heat_faces, corners): (Vec<[usize; 3]>, Vec<[Vec3; 3]>) = if opts.intrinsic_delaunay {
+            let t = IntrinsicTriangulation::delaunay(mesh)?;
+            ((t.faces().to_vec()), (0..t.faces().len()).map(|f| t.layout(f)).collect())
+        } else {
+            (mesh.faces.clone(), (0..mesh.faces.len()).map(|f| mesh.corners(f)).collect())
+        };
         // Per-face gradients of the hat functions: grad psi_i = N x e_i / (2 A), e_i the edge opposite i (CCW).
-        let mut face_areas = Vec::with_capacity(mesh.faces.len());
-        let mut grad_basis = Vec::with_capacity(mesh.faces.len());
-        for f in 0..mesh.faces.len() {
-            let p = mesh.corners(f);
+        let mut face_areas = Vec::with_capacity(heat_faces.len());
+        let mut grad_basis = Vec::with_capacity(heat_faces.len());
+        for p in &corners {
             let cross = (p[1] - p[0]).cross(p[2] - p[0]);
             let twice_area = cross.length();
             if twice_area > 0.0 && twice_area.is_finite() {
@@ -208,14 +265,10 @@ impl HeatGeodesics {
             }
         }
 
-        let s = cotan_stiffness(mesh);
-        let lumped = lumped_mass(mesh);
+        let (s, lumped, consistent) = assemble(n, &heat_faces, &corners, &face_areas);
         let heat_matrix = match opts.mass {
             MassKind::Lumped => combine(&s, time, None, &lumped)?,
-            MassKind::Consistent => {
-                let m = mass_matrix(mesh, MassKind::Consistent);
-                combine(&s, time, Some((&m, 1.0)), &[])?
-            }
+            MassKind::Consistent => combine(&s, time, Some((&consistent, 1.0)), &[])?,
         };
         let heat = SparseCholesky::new(&heat_matrix).map_err(|e| context(e, "heat method: M + t S"))?;
 
@@ -243,7 +296,19 @@ impl HeatGeodesics {
         }
         let poisson = SparseCholesky::new(&CscMatrix::from(&coo)).map_err(|e| context(e, "heat method: Poisson S"))?;
 
-        Ok(Self { n, positions: mesh.positions.clone(), faces: mesh.faces.clone(), face_areas, grad_basis, heat, poisson, pin, time, block: opts.block_columns })
+        Ok(Self {
+            n,
+            positions: mesh.positions.clone(),
+            faces: mesh.faces.clone(),
+            heat_faces,
+            face_areas,
+            grad_basis,
+            heat,
+            poisson,
+            pin,
+            time,
+            block: opts.block_columns,
+        })
     }
 
     /// Number of vertices #V of the mesh.
@@ -365,7 +430,7 @@ impl HeatGeodesics {
     /// Integrated divergence `b` of the normalised negative heat gradient (steps 2-3), pinned entry zeroed.
     fn divergence(&self, u: &[Real], b: &mut [Real]) {
         b.iter_mut().for_each(|x| *x = 0.0);
-        for (f, face) in self.faces.iter().enumerate() {
+        for (f, face) in self.heat_faces.iter().enumerate() {
             let g = &self.grad_basis[f];
             let grad = g[0] * u[face[0]] + g[1] * u[face[1]] + g[2] * u[face[2]];
             let len = grad.length();

@@ -2,8 +2,8 @@
 //!
 //! A match `(x, y)` of source vertex `x` to target point `y`, with ground truth `y*`, has
 //! `NGE = d_target(y, y*) / sqrt(area(target))`, `d_target` the geodesic distance on the target mesh, from any
-//! [`GeodesicSolver`]: the heat method ([`super::HeatGeodesics`], about 1% mean relative error but 5-15% too
-//! short within 1-3 edges of the source) or fast marching ([`super::FastMarchingGeodesics`], about 0.3% mean,
+//! [`GeodesicSolver`]: the heat method ([`super::HeatGeodesics`], on the intrinsic Delaunay triangulation: about 1-3% mean
+//! relative error, also on obtuse meshes, but 5-15% too short within 1-3 edges of the source) or fast marching ([`super::FastMarchingGeodesics`], about 0.3% mean,
 //! accurate near the source, overestimates across obtuse triangles). NGE is dimensionless.
 //!
 //! Distances are computed with one heat-method field per distinct ground-truth vertex, solved in blocks of

@@ -1,7 +1,8 @@
 //! Evaluation of correspondences (Princeton protocol): geodesic distances, normalised geodesic error (NGE),
 //! CQC curves and summaries, the seed paper's border vertices and non-isometric deformation (NID).
 //!
-//! - [`HeatGeodesics`]: heat-method geodesic distances (about 1% mean relative error at `t = h^2`);
+//! - [`HeatGeodesics`]: heat-method geodesic distances on the intrinsic Delaunay triangulation (about 1-3% mean
+//!   relative error at `t = h^2`, also on meshes with obtuse triangles);
 //!   [`FastMarchingGeodesics`] / [`fast_marching_distances`] (first-order fast marching, more accurate near the
 //!   source) and [`dijkstra_distances`] (edge paths) need no linear solver; any [`GeodesicSolver`] drives the
 //!   error functions; [`DistanceTable`] keeps the fields of a fixed source set, to evaluate many maps onto one

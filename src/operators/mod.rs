@@ -9,8 +9,10 @@
 pub mod cotan_laplacian;
 pub mod eigen;
 pub mod factorization;
+pub mod intrinsic_delaunay;
 pub mod mass_matrix;
 
 pub use cotan_laplacian::{cotan_stiffness, cotan_stiffness_into, FemPattern};
 pub use factorization::SparseCholesky;
+pub use intrinsic_delaunay::IntrinsicTriangulation;
 pub use mass_matrix::{consistent_mass_into, diagonal_matrix, lumped_mass, lumped_mass_of, mass_matrix, MassKind};

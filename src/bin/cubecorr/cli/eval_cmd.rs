@@ -25,6 +25,9 @@ pub struct Args {
     /// Print JSON on stdout.
     #[arg(long)]
     json: bool,
+    /// Geodesic distances on the target: `heat` (heat method) or `fast-marching`.
+    #[arg(long, default_value = "heat")]
+    geodesics: String,
 }
 
 fn parse_err(file: &Path, line: usize, message: &str) -> Error {
@@ -127,7 +130,14 @@ pub fn run(args: Args) -> Result<i32> {
     }
     let truth = ground_truth(&args.gt)?;
     let border = border_flags(&sphere, &truth, src.vertex_count())?;
-    let e = evaluate_forward(&tgt, &forward, &border, &truth, &Progress::none())?;
+    let e = match args.geodesics.as_str() {
+        "heat" => evaluate_forward(&tgt, &forward, &border, &truth, &Progress::none())?,
+        "fast-marching" => {
+            let fm = cubecorr::eval::FastMarchingGeodesics::new(&tgt)?;
+            cubecorr::evaluate::evaluate_forward_with(&tgt, &fm, &forward, &border, &truth, &Progress::none())?
+        }
+        other => return Err(Error::InvalidOption { name: "--geodesics", message: format!("`{other}`: use heat or fast-marching") }),
+    };
     write_cqc(&args.dir, &e)?;
     if args.json {
         print_json(&to_json(&e));
