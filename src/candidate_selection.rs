@@ -53,7 +53,7 @@ pub fn signal_extremities(mesh: &TriMesh, signal: &[Real], radius: Real) -> Vec<
 }
 
 /// The index of the vertex of `positions` nearest to `q` (brute force; `positions` non-empty).
-fn nearest_vertex(positions: &[Vec3], q: Vec3) -> usize {
+pub(crate) fn nearest_vertex(positions: &[Vec3], q: Vec3) -> usize {
     let mut best = (0, Real::MAX);
     for (i, p) in positions.iter().enumerate() {
         let d = (*p - q).length_squared();

@@ -20,6 +20,7 @@ pub mod error;
 pub mod eval;
 pub mod evaluate;
 pub mod hks;
+pub mod landmarks;
 pub mod math;
 pub mod mesh;
 pub mod nearest_point;

@@ -16,6 +16,7 @@ use crate::align::{self, AlignOptions, RotationCandidate};
 use crate::candidate_selection::{extremity_mismatch, signal_extremities, EXTREMITY_RADIUS};
 use crate::clock::StageTimer;
 use crate::hks::{HksOptions, HksSolver};
+use crate::landmarks::{geodesic_channels, matched_extremities};
 use crate::math::{Mat3, Real, Vec3};
 use crate::mesh::validate;
 use crate::nearest_point::{MeshLocator, SurfacePoint};
@@ -121,6 +122,16 @@ pub struct MatchOptions {
     /// alpha 1; docs/registration.md section 5), at about 0.2-1 s more per mesh. 0 runs the authalic stage to
     /// its other stopping rules.
     pub sphere_distortion: f64,
+    /// Weight of each landmark channel relative to an HKS channel (1 each), 0 = no landmarks. When on, the
+    /// extremities that the kept candidate's coarse registration carries onto each other
+    /// ([`crate::landmarks::matched_extremities`]) become landmarks, the geodesic distance from each
+    /// ([`crate::landmarks::geodesic_channels`]) is added as a channel to both shapes, and the registration
+    /// starts again from the (corrected) rotation with them. Needs `selection_levels` between 1 and the
+    /// number of levels minus 1. Default 0.
+    pub landmark_weight: f64,
+    /// Largest distance, units of sqrt(area), between a mapped extremity and its partner for the pair to
+    /// become a landmark (both directions). Default [`crate::landmarks::LANDMARK_DISTANCE`] (0.1).
+    pub landmark_distance: f64,
 }
 
 impl Default for MatchOptions {
@@ -148,6 +159,8 @@ impl Default for MatchOptions {
             selection: SelectionCriterion::default(),
             realign: 1,
             sphere_distortion: 0.1,
+            landmark_weight: 0.0,
+            landmark_distance: crate::landmarks::LANDMARK_DISTANCE,
         }
     }
 }
@@ -203,6 +216,12 @@ impl MatchOptions {
         }
         if self.iterations == 0 || self.iterations > 10_000 {
             return bad("iterations", "must be 1..=10000".into());
+        }
+        if !(self.landmark_weight.is_finite() && self.landmark_weight >= 0.0) {
+            return bad("landmark_weight", format!("must be finite and >= 0, got {}", self.landmark_weight));
+        }
+        if !(self.landmark_distance.is_finite() && self.landmark_distance > 0.0) {
+            return bad("landmark_distance", format!("must be positive, got {}", self.landmark_distance));
         }
         for row in &self.channel_weights {
             if row.len() != self.hks_times.len() || row.iter().any(|w| !(w.is_finite() && *w >= 0.0)) || row.iter().all(|w| *w == 0.0) {
@@ -299,6 +318,9 @@ pub struct MatchReport {
     pub rotation: [[f64; 3]; 3],
     /// Angle of the [`MatchOptions::realign`] corrections together, degrees (0 when off).
     pub realign_degrees: f64,
+    /// Landmark pairs `(source vertex, target vertex)` whose geodesic distances were added as channels
+    /// ([`MatchOptions::landmark_weight`]; empty when off or when no extremities matched).
+    pub landmarks: Vec<(usize, usize)>,
     /// Map quality figures.
     pub bijectivity: Bijectivity,
     /// Where the flow ran: "gpu" when every solve of the run ran on the GPU, else "cpu" (also after a
@@ -655,14 +677,20 @@ pub async fn match_prepared_async(
 
     let reg_opts = options.registration_options();
     let nlev = reg_opts.levels.len();
-    let realign = options.realign > 0 && options.selection_levels > 0 && options.selection_levels < nlev;
-    let coarse = if realign {
+    let restart_possible = options.selection_levels > 0 && options.selection_levels < nlev;
+    let realign = options.realign > 0 && restart_possible;
+    let use_landmarks = options.landmark_weight > 0.0 && restart_possible;
+    let restart = realign || use_landmarks;
+    let coarse = if restart {
         options.selection_levels
     } else if options.selection_levels == 0 || candidates.len() < 2 {
         nlev
     } else {
         options.selection_levels.min(nlev)
     };
+    // channels with the landmark distances appended (filled at the restart; declared here to outlive `best`)
+    let src_channels: Vec<Vec<f64>>;
+    let tgt_channels: Vec<Vec<f64>>;
     let rotated: Vec<Vec<Vec3>> = candidates.iter().map(|c| rotate(&src.sphere, c.rotation)).collect();
     let mut regs = Vec::with_capacity(candidates.len());
     for (ci, rot) in rotated.iter().enumerate() {
@@ -675,36 +703,68 @@ pub async fn match_prepared_async(
     }
     // selection after the coarse levels
     let scores: Vec<f64> = regs.iter().map(|r| r.symmetric_residual()).collect();
-    let mismatches: Vec<f64> = if regs.len() > 1 {
+    let extremities = if regs.len() > 1 || use_landmarks {
         let finest = |shape: &PreparedShape| {
             let signal = shape.channels.last().map(|c| c.as_slice()).unwrap_or(&[]);
             signal_extremities(&shape.mesh, signal, EXTREMITY_RADIUS * shape.mesh.area().sqrt())
         };
-        let (src_ext, tgt_ext) = (finest(src), finest(tgt));
-        regs.iter().map(|r| extremity_mismatch(source, r.src_positions(), &src_ext, target, r.tgt_positions(), &tgt_ext)).collect()
+        Some((finest(src), finest(tgt)))
     } else {
-        vec![f64::NAN; regs.len()]
+        None
+    };
+    let mismatches: Vec<f64> = match &extremities {
+        Some((src_ext, tgt_ext)) if regs.len() > 1 => {
+            regs.iter().map(|r| extremity_mismatch(source, r.src_positions(), src_ext, target, r.tgt_positions(), tgt_ext)).collect()
+        }
+        _ => vec![f64::NAN; regs.len()],
     };
     let chosen = choose_candidate(&scores, &mismatches, options.selection)
         .ok_or_else(|| Error::InvalidOption { name: "max_candidates", message: "no rotation candidate".into() })?;
     let mut best = regs.swap_remove(chosen);
     let mut rotation = candidates[chosen].rotation;
     let mut realign_degrees = 0.0;
-    if realign {
+    let landmarks = match &extremities {
+        Some((src_ext, tgt_ext)) if use_landmarks => {
+            matched_extremities(source, best.src_positions(), src_ext, target, best.tgt_positions(), tgt_ext, options.landmark_distance)
+        }
+        _ => Vec::new(),
+    };
+    let mut restart_opts = reg_opts.clone();
+    if landmarks.is_empty() {
+        src_channels = Vec::new();
+        tgt_channels = Vec::new();
+    } else {
+        let (s_marks, t_marks): (Vec<usize>, Vec<usize>) = landmarks.iter().copied().unzip();
+        src_channels = src.channels.iter().cloned().chain(geodesic_channels(source, &s_marks)?).collect();
+        tgt_channels = tgt.channels.iter().cloned().chain(geodesic_channels(target, &t_marks)?).collect();
+        let rows = if reg_opts.channel_weights.is_empty() { vec![vec![1.0; src.channels.len()]] } else { reg_opts.channel_weights.clone() };
+        restart_opts.channel_weights = rows
+            .into_iter()
+            .map(|mut row| {
+                row.extend(std::iter::repeat(options.landmark_weight).take(landmarks.len()));
+                row
+            })
+            .collect();
+    }
+    let (src_restart, tgt_restart) =
+        if landmarks.is_empty() { (&src.channels, &tgt.channels) } else { (&src_channels, &tgt_channels) };
+    if restart {
         let mut start_positions = rotated[chosen].clone();
         // progress holds still during the repeated coarse levels (cancelling still works)
         let hold = progress_scaled(progress, coarse as f64 / nlev as f64, 0.0);
-        for pass in 0..options.realign {
+        for pass in 0..options.realign.max(1) {
             if pass > 0 {
                 for _ in 0..coarse {
                     run_level(&mut best, engine, &Progress::new(&hold)).await?;
                 }
             }
-            let moved_source = align::least_squares_rotation(&start_positions, best.src_positions());
-            let moved_target = align::least_squares_rotation(&tgt.sphere, best.tgt_positions());
-            rotation = moved_target.transpose() * moved_source * rotation;
-            start_positions = rotate(&src.sphere, rotation);
-            best = optical_flow::Registrar::new(&start_positions, &source.faces, &src.channels, &tgt.sphere, &target.faces, &tgt.channels, &reg_opts)?;
+            if realign {
+                let moved_source = align::least_squares_rotation(&start_positions, best.src_positions());
+                let moved_target = align::least_squares_rotation(&tgt.sphere, best.tgt_positions());
+                rotation = moved_target.transpose() * moved_source * rotation;
+                start_positions = rotate(&src.sphere, rotation);
+            }
+            best = optical_flow::Registrar::new(&start_positions, &source.faces, src_restart, &tgt.sphere, &target.faces, tgt_restart, &restart_opts)?;
         }
         realign_degrees = align::axis_angle(rotation * candidates[chosen].rotation.transpose()).1.to_degrees();
     }
@@ -757,6 +817,7 @@ pub async fn match_prepared_async(
         chosen,
         rotation: rows(rotation),
         realign_degrees,
+        landmarks,
         candidates: reports,
         bijectivity: bijectivity(source, &forward_vertices, &backward_vertices, target.vertex_count()),
         flow_device: if gpu_solves > 0 && cpu_solves == 0 { "gpu" } else { "cpu" }.into(),
