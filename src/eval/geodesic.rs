@@ -146,34 +146,6 @@ pub struct HeatGeodesics {
     block: usize,
 }
 
-/// Cotangent stiffness `S`, lumped mass (#V) and consistent mass of triangles given by their corner
-/// positions (`corners[f]`, any frame per face) and areas, on vertex indices `faces`.
-fn assemble(n: usize, faces: &[[usize; 3]], corners: &[[Vec3; 3]], areas: &[Real]) -> (CscMatrix<Real>, Vec<Real>, CscMatrix<Real>) {
-    let mut s = CooMatrix::new(n, n);
-    let mut m = CooMatrix::new(n, n);
-    let mut lumped = vec![0.0; n];
-    for ((face, p), &area) in faces.iter().zip(corners).zip(areas) {
-        if !(area > 0.0) {
-            continue;
-        }
-        for a in 0..3 {
-            let (b, c) = ((a + 1) % 3, (a + 2) % 3);
-            // half the cotangent of the angle at corner a weights the opposite edge b c
-            let w = 0.5 * (p[b] - p[a]).dot(p[c] - p[a]) / (2.0 * area);
-            let (vb, vc) = (face[b], face[c]);
-            s.push(vb, vc, -w);
-            s.push(vc, vb, -w);
-            s.push(vb, vb, w);
-            s.push(vc, vc, w);
-            lumped[face[a]] += area / 3.0;
-            m.push(face[a], face[a], area / 6.0);
-            m.push(vb, vc, area / 12.0);
-            m.push(vc, vb, area / 12.0);
-        }
-    }
-    (CscMatrix::from(&s), lumped, CscMatrix::from(&m))
-}
-
 /// Sum of `alpha * a`, `beta * b` (optional) and a diagonal, as a CSC matrix.
 fn combine(a: &CscMatrix<Real>, alpha: Real, b: Option<(&CscMatrix<Real>, Real)>, diag: &[Real]) -> Result<CscMatrix<Real>> {
     let n = a.nrows();
@@ -238,12 +210,9 @@ impl HeatGeodesics {
 
         // Per-face corner positions: the mesh's own triangles, or the intrinsic Delaunay triangles laid out in
         // the plane (one frame per face; only dot products within a face are used below).
-        let (heat_faces, corners): (Vec<[usize; 3]>, Vec<[Vec3; 3]>) = if opts.intrinsic_delaunay {
-            let t = IntrinsicTriangulation::delaunay(mesh)?;
-            ((t.faces().to_vec()), (0..t.faces().len()).map(|f| t.layout(f)).collect())
-        } else {
-            (mesh.faces.clone(), (0..mesh.faces.len()).map(|f| mesh.corners(f)).collect())
-        };
+        let tri = if opts.intrinsic_delaunay { IntrinsicTriangulation::delaunay(mesh)? } else { IntrinsicTriangulation::new(mesh)? };
+        let heat_faces = tri.faces().to_vec();
+        let corners: Vec<[Vec3; 3]> = (0..heat_faces.len()).map(|f| tri.layout(f)).collect();
         // Per-face gradients of the hat functions: grad psi_i = N x e_i / (2 A), e_i the edge opposite i (CCW).
         let mut face_areas = Vec::with_capacity(heat_faces.len());
         let mut grad_basis = Vec::with_capacity(heat_faces.len());
@@ -265,7 +234,7 @@ impl HeatGeodesics {
             }
         }
 
-        let (s, lumped, consistent) = assemble(n, &heat_faces, &corners, &face_areas);
+        let (s, lumped, consistent) = tri.operators(n);
         let heat_matrix = match opts.mass {
             MassKind::Lumped => combine(&s, time, None, &lumped)?,
             MassKind::Consistent => combine(&s, time, Some((&consistent, 1.0)), &[])?,

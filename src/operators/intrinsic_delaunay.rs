@@ -14,6 +14,8 @@
 
 use std::collections::HashMap;
 
+use nalgebra_sparse::{CooMatrix, CscMatrix};
+
 use crate::error::{MeshError, Result};
 use crate::math::{Real, Vec3};
 use crate::TriMesh;
@@ -127,6 +129,39 @@ impl IntrinsicTriangulation {
     pub fn area(&self, f: usize) -> Real {
         let [a, b, c] = self.lengths[f];
         0.5 * twice_area(a, b, c)
+    }
+
+    /// The cotangent stiffness `S` (#V x #V, `S_ij = -1/2 (cot a_ij + cot b_ij)` over this triangulation's
+    /// edges, `S 1 = 0`), the lumped mass (#V, a third of the incident triangle areas) and the consistent
+    /// mass (#V x #V) of this triangulation, for `vertex_count` vertices. On the input triangulation
+    /// ([`Self::new`]) these equal [`crate::operators::cotan_stiffness`] and [`crate::operators::mass_matrix`].
+    pub fn operators(&self, vertex_count: usize) -> (CscMatrix<Real>, Vec<Real>, CscMatrix<Real>) {
+        let n = vertex_count;
+        let mut s = CooMatrix::new(n, n);
+        let mut m = CooMatrix::new(n, n);
+        let mut lumped = vec![0.0; n];
+        for (f, face) in self.faces.iter().enumerate() {
+            let area = self.area(f);
+            if !(area > 0.0) {
+                continue;
+            }
+            let l = self.lengths[f];
+            for a in 0..3 {
+                let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+                // half the cotangent of the angle at corner a weights the opposite edge b c
+                let w = 0.25 * (l[b] * l[b] + l[c] * l[c] - l[a] * l[a]) / (2.0 * area);
+                let (vb, vc) = (face[b], face[c]);
+                s.push(vb, vc, -w);
+                s.push(vc, vb, -w);
+                s.push(vb, vb, w);
+                s.push(vc, vc, w);
+                lumped[face[a]] += area / 3.0;
+                m.push(face[a], face[a], area / 6.0);
+                m.push(vb, vc, area / 12.0);
+                m.push(vc, vb, area / 12.0);
+            }
+        }
+        (CscMatrix::from(&s), lumped, CscMatrix::from(&m))
     }
 
     /// Whether the edge opposite corner `k` of face `f` is locally Delaunay (opposite angles sum to at most
@@ -248,6 +283,24 @@ mod tests {
                 assert!(((q[(k + 1) % 3] - q[(k + 2) % 3]).length() - t.lengths()[f][k]).abs() < 1e-12);
             }
         }
+    }
+
+    #[test]
+    fn operators_of_the_input_triangulation_are_the_extrinsic_ones() {
+        let mut mesh = crate::mesh::generate::icosphere(2);
+        mesh.positions.iter_mut().for_each(|p| p.z *= 0.3);
+        let (s, lumped, consistent) = IntrinsicTriangulation::new(&mesh).unwrap().operators(mesh.vertex_count());
+        let dense = |m: &CscMatrix<Real>| {
+            let mut d = vec![0.0; m.nrows() * m.ncols()];
+            for (i, j, v) in m.triplet_iter() {
+                d[i * m.ncols() + j] += *v;
+            }
+            d
+        };
+        let close = |a: &[Real], b: &[Real]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-12);
+        assert!(close(&dense(&s), &dense(&crate::operators::cotan_stiffness(&mesh))));
+        assert!(close(&lumped, &crate::operators::lumped_mass(&mesh)));
+        assert!(close(&dense(&consistent), &dense(&crate::operators::mass_matrix(&mesh, crate::operators::MassKind::Consistent))));
     }
 
     #[test]
