@@ -134,7 +134,7 @@ impl IntrinsicTriangulation {
     /// The cotangent stiffness `S` (#V x #V, `S_ij = -1/2 (cot a_ij + cot b_ij)` over this triangulation's
     /// edges, `S 1 = 0`), the lumped mass (#V, a third of the incident triangle areas) and the consistent
     /// mass (#V x #V) of this triangulation, for `vertex_count` vertices. On the input triangulation
-    /// ([`Self::new`]) these equal [`crate::operators::cotan_stiffness`] and [`crate::operators::mass_matrix`].
+    /// ([`Self::new`]) these equal [`crate::operators::cotan_stiffness`] and [`crate::operators::mass_matrix()`].
     pub fn operators(&self, vertex_count: usize) -> (CscMatrix<Real>, Vec<Real>, CscMatrix<Real>) {
         let n = vertex_count;
         let mut s = CooMatrix::new(n, n);
