@@ -64,23 +64,38 @@ pub(crate) fn nearest_vertex(positions: &[Vec3], q: Vec3) -> usize {
     best.0
 }
 
-/// Mean over `from_extremities` of the distance on `onto` from the image of the extremity (the vertex of
-/// `onto` whose registered sphere position is nearest) to the nearest of `onto_extremities`, in units of
-/// sqrt(area of `onto`). `from_sphere`, `onto_sphere`: registered sphere positions (#V of each mesh).
-/// `NaN` when either extremity set is empty.
+/// For every extremity of `from`, the extremity of `onto` nearest to its image (the vertex of `onto` whose
+/// registered sphere position is nearest to the extremity's) and that distance, Euclidean on `onto`, in
+/// units of sqrt(area of `onto`). `from_sphere`, `onto_sphere`: registered sphere positions (#V of each mesh).
+/// `None` entries when `onto_extremities` or `onto_sphere` is empty.
+pub(crate) fn nearest_extremities(
+    from_sphere: &[Vec3],
+    from_extremities: &[usize],
+    onto: &TriMesh,
+    onto_sphere: &[Vec3],
+    onto_extremities: &[usize],
+) -> Vec<Option<(usize, Real)>> {
+    let scale = onto.area().sqrt();
+    from_extremities
+        .iter()
+        .map(|&e| {
+            if onto_sphere.is_empty() {
+                return None;
+            }
+            let image = onto.positions[nearest_vertex(onto_sphere, from_sphere[e])];
+            onto_extremities.iter().map(|&o| (o, (onto.positions[o] - image).length() / scale)).min_by(|a, b| a.1.total_cmp(&b.1))
+        })
+        .collect()
+}
+
+/// Mean over `from_extremities` of the distance from its image to the nearest of `onto_extremities`
+/// ([`nearest_extremities`]), units of sqrt(area of `onto`). `NaN` when either extremity set is empty.
 fn one_sided(from_sphere: &[Vec3], from_extremities: &[usize], onto: &TriMesh, onto_sphere: &[Vec3], onto_extremities: &[usize]) -> Real {
     if from_extremities.is_empty() || onto_extremities.is_empty() || onto_sphere.is_empty() {
         return Real::NAN;
     }
-    let scale = onto.area().sqrt();
-    let sum: Real = from_extremities
-        .iter()
-        .map(|&e| {
-            let image = onto.positions[nearest_vertex(onto_sphere, from_sphere[e])];
-            onto_extremities.iter().map(|&o| (onto.positions[o] - image).length()).fold(Real::MAX, Real::min) / scale
-        })
-        .sum();
-    sum / from_extremities.len() as Real
+    let nearest = nearest_extremities(from_sphere, from_extremities, onto, onto_sphere, onto_extremities);
+    nearest.iter().map(|n| n.map_or(Real::NAN, |(_, d)| d)).sum::<Real>() / from_extremities.len() as Real
 }
 
 /// Symmetric extremity mismatch of a registration: the mean of the source-to-target and target-to-source

@@ -12,7 +12,7 @@
 //! Conventions: landmarks are vertex indices; distances are on the mesh (fast marching,
 //! [`crate::eval::FastMarchingGeodesics`]), divided by the square root of that mesh's area (dimensionless).
 
-use crate::candidate_selection::nearest_vertex;
+use crate::candidate_selection::nearest_extremities;
 use crate::error::Result;
 use crate::eval::FastMarchingGeodesics;
 use crate::math::{Real, Vec3};
@@ -22,31 +22,6 @@ use crate::TriMesh;
 /// (both directions) for the pair to become a landmark. Default of [`crate::pipeline::MatchOptions`]'s
 /// `landmark_distance`.
 pub const LANDMARK_DISTANCE: Real = 0.1;
-
-/// For every extremity of `from`, the nearest extremity of `onto` to its image and that distance (units of
-/// sqrt(area of `onto`)); `None` when `onto_extremities` is empty.
-fn nearest_extremities(
-    from_sphere: &[Vec3],
-    from_extremities: &[usize],
-    onto: &TriMesh,
-    onto_sphere: &[Vec3],
-    onto_extremities: &[usize],
-) -> Vec<Option<(usize, Real)>> {
-    let scale = onto.area().sqrt();
-    from_extremities
-        .iter()
-        .map(|&e| {
-            if onto_sphere.is_empty() {
-                return None;
-            }
-            let image = onto.positions[nearest_vertex(onto_sphere, from_sphere[e])];
-            onto_extremities
-                .iter()
-                .map(|&o| (o, (onto.positions[o] - image).length() / scale))
-                .min_by(|a, b| a.1.total_cmp(&b.1))
-        })
-        .collect()
-}
 
 /// Extremity pairs `(source vertex, target vertex)` that a registration carries onto each other: the image of
 /// the source extremity is nearest to the target extremity, the image of the target extremity is nearest to
@@ -109,6 +84,7 @@ pub fn geodesic_channels(mesh: &TriMesh, landmarks: &[usize]) -> Result<Vec<Vec<
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::candidate_selection::nearest_vertex;
     use crate::mesh::generate::icosphere;
 
     fn closest(mesh: &TriMesh, q: Vec3) -> usize {
