@@ -741,7 +741,7 @@ pub async fn match_prepared_async(
         restart_opts.channel_weights = rows
             .into_iter()
             .map(|mut row| {
-                row.extend(std::iter::repeat(options.landmark_weight).take(landmarks.len()));
+                row.extend(std::iter::repeat_n(options.landmark_weight, landmarks.len()));
                 row
             })
             .collect();
