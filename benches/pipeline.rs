@@ -34,8 +34,11 @@ fn load_pair(name: &str) -> Option<(TriMesh, TriMesh)> {
     match name {
         "sample" => Some(cubecorr::mesh::generate::sample_pair()),
         _ => {
-            let a = PathBuf::from(format!("{DATA}{name}-01.obj"));
-            let b = PathBuf::from(format!("{DATA}{name}-05.obj"));
+            // `cat` / `lion`: poses 01 -> 05; `cat-05:cat-07`: any two Sumner meshes
+            let (a, b) = match name.split_once(':') {
+                Some((x, y)) => (PathBuf::from(format!("{DATA}{x}.obj")), PathBuf::from(format!("{DATA}{y}.obj"))),
+                None => (PathBuf::from(format!("{DATA}{name}-01.obj")), PathBuf::from(format!("{DATA}{name}-05.obj"))),
+            };
             if !a.exists() || !b.exists() {
                 println!("skipping {name}: {} not found", a.display());
                 return None;

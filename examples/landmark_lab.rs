@@ -70,7 +70,16 @@ fn main() {
             signal_extremities(&p.mesh, p.channels.last().unwrap(), radius * p.mesh.area().sqrt())
         };
         let (ea, eb) = (ext(&pa), ext(&pb));
-        println!("{pair}: extremities {a} {ea:?}, {b} {eb:?}");
+        println!("{pair}: extremities {a} {ea:?}, {b} {eb:?}; areas {:.4} {:.4}", ma.area(), mb.area());
+        // pose invariance of the registration channels (identity truth): mean squared difference over the
+        // variance of both together, per HKS time
+        for (k, (ca, cb)) in pa.channels.iter().zip(&pb.channels).enumerate() {
+            let all: Vec<f64> = ca.iter().chain(cb).copied().collect();
+            let mean = all.iter().sum::<f64>() / all.len() as f64;
+            let var = all.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / all.len() as f64;
+            let r = ca.iter().zip(cb).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / ca.len() as f64 / var;
+            println!("  channel {k} (t = {}): ground-truth residual / variance {r:.4}", opts.hks_times[k]);
+        }
         // pose invariance of the distance channels from source extremities (identity truth)
         let da = geodesic_channels(&ma, &ea).unwrap();
         let db = geodesic_channels(&mb, &ea).unwrap();
