@@ -14,6 +14,8 @@
 //! Conventions: extremities are vertex indices; distances are Euclidean on the mesh, divided by the square
 //! root of that mesh's area (dimensionless, like the NGE).
 
+use crate::error::Result;
+use crate::eval::HeatGeodesics;
 use crate::math::{Real, Vec3};
 use crate::TriMesh;
 
@@ -118,6 +120,72 @@ pub fn extremity_mismatch(
         + one_sided(target_sphere, target_extremities, source, source_sphere, source_extremities))
 }
 
+/// Number of farthest-point samples of the geodesic distortion score (64).
+pub const DISTORTION_SAMPLES: usize = 64;
+
+/// `count` farthest-point samples of `mesh` (Euclidean distance, seeded at vertex 0; deterministic), at most
+/// #V, in the order picked.
+pub fn farthest_point_samples(mesh: &TriMesh, count: usize) -> Vec<usize> {
+    let p = &mesh.positions;
+    if p.is_empty() || count == 0 {
+        return Vec::new();
+    }
+    let mut d = vec![Real::INFINITY; p.len()];
+    let mut out = vec![0usize];
+    while out.len() < count.min(p.len()) {
+        let last = p[*out.last().expect("non-empty")];
+        for (i, q) in p.iter().enumerate() {
+            d[i] = d[i].min((*q - last).length());
+        }
+        let next = (0..p.len()).max_by(|&a, &b| d[a].total_cmp(&d[b])).expect("non-empty");
+        out.push(next);
+    }
+    out
+}
+
+/// Geodesic distances between every two of `points` (vertex indices) on the mesh of `solver`, in units of
+/// `scale` (pass sqrt(area) for dimensionless distances): `points.len()` rows of `points.len()` values.
+///
+/// # Errors
+/// As [`HeatGeodesics::for_each_field`] (an index out of range).
+pub fn pairwise_distances(solver: &HeatGeodesics, points: &[usize], scale: Real) -> Result<Vec<Vec<Real>>> {
+    let mut rows = Vec::with_capacity(points.len());
+    solver.for_each_field(points, &crate::Progress::none(), |_, field| rows.push(points.iter().map(|&j| field[j] / scale).collect()))?;
+    Ok(rows)
+}
+
+/// Geodesic distortion of a registration: the mean over ordered pairs of `samples` (source vertices) of
+/// `|d_S(a, b) - d_T(f(a), f(b))|`, both in units of sqrt(area) of their mesh, `f` = the target vertex whose
+/// registered sphere position is nearest. 0 for an isometry carried exactly; smaller is better.
+///
+/// - `source_distances`: [`pairwise_distances`] of `samples` on the source, units of sqrt(source area);
+/// - `source_sphere`, `target_sphere`: registered sphere positions (#V_s, #V_t unit vectors);
+/// - `target`: heat-method solver of the target mesh, `target_scale` = sqrt(target area).
+///
+/// # Errors
+/// As [`pairwise_distances`].
+pub fn geodesic_distortion(
+    source_distances: &[Vec<Real>],
+    samples: &[usize],
+    source_sphere: &[Vec3],
+    target: &HeatGeodesics,
+    target_sphere: &[Vec3],
+    target_scale: Real,
+) -> Result<Real> {
+    let images: Vec<usize> = samples.iter().map(|&s| nearest_vertex(target_sphere, source_sphere[s])).collect();
+    let dt = pairwise_distances(target, &images, target_scale)?;
+    let (mut sum, mut count) = (0.0, 0usize);
+    for i in 0..samples.len() {
+        for j in 0..samples.len() {
+            if i != j {
+                sum += (source_distances[i][j] - dt[i][j]).abs();
+                count += 1;
+            }
+        }
+    }
+    Ok(if count > 0 { sum / count as Real } else { Real::NAN })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -142,6 +210,26 @@ mod tests {
         assert!((mesh.positions[ext[0]] - Vec3::Z).length() < 0.1);
         // non-finite values are never extremities
         assert!(signal_extremities(&mesh, &vec![f64::NAN; mesh.vertex_count()], 0.3).is_empty());
+    }
+
+    #[test]
+    fn distortion_is_zero_for_the_identity_and_grows_with_a_wrong_turn() {
+        // an ellipsoid: a quarter turn about its long axis is no isometry
+        let mut mesh = icosphere(3);
+        mesh.positions.iter_mut().for_each(|p| *p = Vec3::new(p.x * 2.0, p.y, p.z * 0.5));
+        let sphere: Vec<Vec3> = mesh.positions.iter().map(|p| p.normalize()).collect();
+        let heat = HeatGeodesics::new(&mesh, &crate::eval::HeatOptions::default()).unwrap();
+        let samples = farthest_point_samples(&mesh, 16);
+        assert_eq!(samples.len(), 16);
+        assert!(samples.iter().collect::<std::collections::HashSet<_>>().len() == 16);
+        let scale = mesh.area().sqrt();
+        let d = pairwise_distances(&heat, &samples, scale).unwrap();
+        assert!(d.iter().enumerate().all(|(i, row)| row.len() == 16 && row[i].abs() < 1e-9));
+        assert!(geodesic_distortion(&d, &samples, &sphere, &heat, &sphere, scale).unwrap() < 1e-12);
+        let turned: Vec<Vec3> = sphere.iter().map(|p| Vec3::new(p.x, -p.z, p.y)).collect();
+        let wrong = geodesic_distortion(&d, &samples, &turned, &heat, &sphere, scale).unwrap();
+        assert!(wrong > 0.02, "{wrong}");
+        assert!(farthest_point_samples(&mesh, 0).is_empty());
     }
 
     #[test]

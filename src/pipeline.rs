@@ -13,7 +13,11 @@ use std::task::{Context, Poll, Waker};
 use serde::{Deserialize, Serialize};
 
 use crate::align::{self, AlignOptions, RotationCandidate};
-use crate::candidate_selection::{extremity_mismatch, signal_extremities, EXTREMITY_RADIUS};
+use crate::candidate_selection::{
+    extremity_mismatch, farthest_point_samples, geodesic_distortion, pairwise_distances, signal_extremities, DISTORTION_SAMPLES,
+    EXTREMITY_RADIUS,
+};
+use crate::eval::{HeatGeodesics, HeatOptions};
 use crate::clock::StageTimer;
 use crate::hks::{HksOptions, HksSolver};
 use crate::landmarks::{geodesic_channels, matched_extremities};
@@ -274,6 +278,10 @@ pub struct CandidateReport {
     /// ([`crate::candidate_selection::extremity_mismatch`], units of sqrt(area), smaller is better; `NaN`
     /// when a shape has no extremity).
     pub extremity_mismatch: f64,
+    /// Geodesic distortion after the selection levels ([`crate::candidate_selection::geodesic_distortion`],
+    /// units of sqrt(area), smaller is better; `NaN` unless [`SelectionCriterion::DistortionExtremities`]
+    /// chose among several candidates).
+    pub geodesic_distortion: f64,
     /// One-sided residual (source against target) where this candidate's registration stopped (smaller is
     /// better).
     pub residual: f64,
@@ -375,6 +383,11 @@ pub enum SelectionCriterion {
     Extremities,
     /// The smallest symmetric signal residual (the base method's choice).
     Residual,
+    /// The smallest sum of the geodesic distortion ([`crate::candidate_selection::geodesic_distortion`],
+    /// over [`crate::candidate_selection::DISTORTION_SAMPLES`] farthest-point samples of the source) and the
+    /// extremity mismatch, each divided by its best value over the candidates; without finite mismatches the
+    /// distortion alone.
+    DistortionExtremities,
 }
 
 /// Extremity mismatches closer than this (units of sqrt(area)) count as a tie under
@@ -599,12 +612,25 @@ pub fn match_prepared_with(
 /// The candidate to finish: under [`SelectionCriterion::Extremities`] the smallest finite extremity
 /// mismatch, ties (within [`SELECTION_TIE`]) decided by the residual, and the residual alone when no mismatch
 /// is finite; under [`SelectionCriterion::Residual`] the smallest residual. `None` when there is no candidate.
-fn choose_candidate(residuals: &[f64], mismatches: &[f64], criterion: SelectionCriterion) -> Option<usize> {
+fn choose_candidate(residuals: &[f64], mismatches: &[f64], distortions: &[f64], criterion: SelectionCriterion) -> Option<usize> {
     let by_residual = |set: &mut dyn Iterator<Item = usize>| set.min_by(|&a, &b| residuals[a].total_cmp(&residuals[b]));
-    let best_mismatch = mismatches.iter().copied().filter(|m| m.is_finite()).fold(f64::INFINITY, f64::min);
+    let best = |v: &[f64]| v.iter().copied().filter(|m| m.is_finite()).fold(f64::INFINITY, f64::min);
+    let best_mismatch = best(mismatches);
+    let best_distortion = best(distortions);
     match criterion {
         SelectionCriterion::Extremities if best_mismatch.is_finite() => {
             by_residual(&mut (0..residuals.len()).filter(|&i| mismatches[i] <= best_mismatch + SELECTION_TIE))
+        }
+        SelectionCriterion::DistortionExtremities if best_distortion.is_finite() && best_distortion > 0.0 => {
+            let score = |i: usize| {
+                let d = distortions[i] / best_distortion;
+                if best_mismatch.is_finite() && best_mismatch > 0.0 {
+                    d + mismatches[i] / best_mismatch
+                } else {
+                    d
+                }
+            };
+            (0..residuals.len()).filter(|&i| score(i).is_finite()).min_by(|&a, &b| score(a).total_cmp(&score(b)))
         }
         _ => by_residual(&mut (0..residuals.len())),
     }
@@ -718,7 +744,19 @@ pub async fn match_prepared_async(
         }
         _ => vec![f64::NAN; regs.len()],
     };
-    let chosen = choose_candidate(&scores, &mismatches, options.selection)
+    let distortions: Vec<f64> = if regs.len() > 1 && options.selection == SelectionCriterion::DistortionExtremities {
+        let heat = HeatOptions::default();
+        let (src_heat, tgt_heat) = (HeatGeodesics::new(source, &heat)?, HeatGeodesics::new(target, &heat)?);
+        let samples = farthest_point_samples(source, DISTORTION_SAMPLES);
+        let src_distances = pairwise_distances(&src_heat, &samples, source.area().sqrt())?;
+        let tgt_scale = target.area().sqrt();
+        regs.iter()
+            .map(|r| geodesic_distortion(&src_distances, &samples, r.src_positions(), &tgt_heat, r.tgt_positions(), tgt_scale))
+            .collect::<Result<_>>()?
+    } else {
+        vec![f64::NAN; regs.len()]
+    };
+    let chosen = choose_candidate(&scores, &mismatches, &distortions, options.selection)
         .ok_or_else(|| Error::InvalidOption { name: "max_candidates", message: "no rotation candidate".into() })?;
     let mut best = regs.swap_remove(chosen);
     let mut rotation = candidates[chosen].rotation;
@@ -787,6 +825,7 @@ pub async fn match_prepared_async(
             angle_degrees: align::axis_angle(cand.rotation).1.to_degrees(),
             selection_score: scores[ci],
             extremity_mismatch: mismatches[ci],
+            geodesic_distortion: distortions[ci],
             residual,
             inverted,
             finished,
@@ -1078,15 +1117,22 @@ mod tests {
     fn candidate_choice_rules() {
         let residuals = [0.20, 0.25, 0.22];
         // the residual alone
-        assert_eq!(choose_candidate(&residuals, &[0.10, 0.05, 0.2], SelectionCriterion::Residual), Some(0));
+        assert_eq!(choose_candidate(&residuals, &[0.10, 0.05, 0.2], &[f64::NAN; 3], SelectionCriterion::Residual), Some(0));
         // the smallest mismatch wins over a smaller residual
-        assert_eq!(choose_candidate(&residuals, &[0.10, 0.05, 0.2], SelectionCriterion::Extremities), Some(1));
+        assert_eq!(choose_candidate(&residuals, &[0.10, 0.05, 0.2], &[f64::NAN; 3], SelectionCriterion::Extremities), Some(1));
         // mismatches within the tie margin: the residual decides among them (not among the rest)
-        assert_eq!(choose_candidate(&residuals, &[0.052, 0.05, 0.2], SelectionCriterion::Extremities), Some(0));
-        assert_eq!(choose_candidate(&residuals, &[0.2, 0.05, 0.052], SelectionCriterion::Extremities), Some(2));
+        assert_eq!(choose_candidate(&residuals, &[0.052, 0.05, 0.2], &[f64::NAN; 3], SelectionCriterion::Extremities), Some(0));
+        assert_eq!(choose_candidate(&residuals, &[0.2, 0.05, 0.052], &[f64::NAN; 3], SelectionCriterion::Extremities), Some(2));
         // no finite mismatch: the residual; NaN entries never win
-        assert_eq!(choose_candidate(&residuals, &[f64::NAN; 3], SelectionCriterion::Extremities), Some(0));
-        assert_eq!(choose_candidate(&residuals, &[f64::NAN, 0.3, f64::NAN], SelectionCriterion::Extremities), Some(1));
-        assert_eq!(choose_candidate(&[], &[], SelectionCriterion::Extremities), None);
+        assert_eq!(choose_candidate(&residuals, &[f64::NAN; 3], &[f64::NAN; 3], SelectionCriterion::Extremities), Some(0));
+        assert_eq!(choose_candidate(&residuals, &[f64::NAN, 0.3, f64::NAN], &[f64::NAN; 3], SelectionCriterion::Extremities), Some(1));
+        assert_eq!(choose_candidate(&[], &[], &[], SelectionCriterion::Extremities), None);
+        // distortion + mismatch, each relative to its best: 1.0 + 2.0, 2.0 + 1.0, 1.2 + 1.2 -> candidate 2
+        let d = [0.05, 0.10, 0.06];
+        let m = [0.10, 0.05, 0.06];
+        assert_eq!(choose_candidate(&residuals, &m, &d, SelectionCriterion::DistortionExtremities), Some(2));
+        // no finite mismatch: the distortion alone; no finite distortion: the residual
+        assert_eq!(choose_candidate(&residuals, &[f64::NAN; 3], &d, SelectionCriterion::DistortionExtremities), Some(0));
+        assert_eq!(choose_candidate(&residuals, &m, &[f64::NAN; 3], SelectionCriterion::DistortionExtremities), Some(0));
     }
 }
