@@ -11,15 +11,19 @@
 //!
 //! Criteria: `sym` = symmetric signal residual; `dist` = geodesic distortion: mean
 //! |d_S(a, b) - d_T(f(a), f(b))| over pairs of 64 farthest-point samples, each side normalised by the square
-//! root of its area (f = nearest vertex on the registered target sphere); `curv` = area-weighted
+//! root of its area (f = nearest vertex on the registered target sphere; the pipeline's
+//! `candidate_selection::geodesic_distortion`); `curv` = area-weighted
 //! correlation of the smoothed mean curvature with the target's pulled back through the map; `ext` = the
 //! pipeline's extremity mismatch (`candidate_selection::extremity_mismatch`).
 
 use std::time::Instant;
 
 use cubecorr::align::{rotation_candidates_multi, AlignOptions};
-use cubecorr::candidate_selection::{extremity_mismatch, signal_extremities, EXTREMITY_RADIUS};
-use cubecorr::eval::{GeodesicSolver, GroundTruth, HeatGeodesics, HeatOptions};
+use cubecorr::candidate_selection::{
+    extremity_mismatch, farthest_point_samples, geodesic_distortion, pairwise_distances, signal_extremities, DISTORTION_SAMPLES,
+    EXTREMITY_RADIUS,
+};
+use cubecorr::eval::{GroundTruth, HeatGeodesics, HeatOptions};
 use cubecorr::evaluate::evaluate_forward_with;
 use cubecorr::math::Vec3;
 use cubecorr::mesh::io::{read_mesh_file, ReadOptions};
@@ -43,27 +47,6 @@ fn truth(a: &str, b: &str) -> GroundTruth {
     }
     let rd = |n: &str| std::fs::read_to_string(data(&format!("tosca5k/corres/{n}.vts"))).unwrap();
     GroundTruth::from_vts(&rd(a), &rd(b)).unwrap()
-}
-
-fn farthest_points(mesh: &TriMesh, count: usize) -> Vec<usize> {
-    let p = &mesh.positions;
-    let mut d = vec![f64::MAX; p.len()];
-    let mut out = vec![0usize];
-    while out.len() < count.min(p.len()) {
-        let last = p[*out.last().unwrap()];
-        for (i, q) in p.iter().enumerate() {
-            d[i] = d[i].min((*q - last).length());
-        }
-        let next = (0..p.len()).max_by(|&a, &b| d[a].total_cmp(&d[b])).unwrap();
-        out.push(next);
-    }
-    out
-}
-
-fn pairwise(geo: &HeatGeodesics, pts: &[usize], scale: f64) -> Vec<Vec<f64>> {
-    let mut rows = Vec::new();
-    geo.visit_fields(pts, &Progress::none(), &mut |_, f| rows.push(pts.iter().map(|&j| f[j] / scale).collect())).unwrap();
-    rows
 }
 
 /// Mean curvature (unit-area shape, positive where convex), smoothed by one implicit diffusion step of time
@@ -129,8 +112,8 @@ fn main() {
         let gt = truth(a, b);
         let geo_s = HeatGeodesics::new(&ms, &HeatOptions::default()).unwrap();
         let geo_t = HeatGeodesics::new(&mt, &HeatOptions::default()).unwrap();
-        let samples = farthest_points(&ms, 64);
-        let ds = pairwise(&geo_s, &samples, ms.area().sqrt());
+        let samples = farthest_point_samples(&ms, DISTORTION_SAMPLES);
+        let ds = pairwise_distances(&geo_s, &samples, ms.area().sqrt()).unwrap();
         let hs = mean_curvature(&ms, curv_t);
         let ht = mean_curvature(&mt, curv_t);
         let ws = cubecorr::operators::lumped_mass(&ms);
@@ -169,20 +152,7 @@ fn main() {
             let rotated: Vec<Vec3> = src.sphere.iter().map(|p| (c.rotation * *p).normalize()).collect();
             let mut r = Registrar::new(&rotated, &ms.faces, &src.channels, &tgt.sphere, &mt.faces, &tgt.channels, &reg_opts).unwrap();
             let distortion = |r: &Registrar| {
-                let loc = MeshLocator::new(r.tgt_positions(), &mt.faces);
-                let mapped: Vec<usize> = samples.iter().map(|&s| loc.nearest_vertex(r.src_positions()[s])).collect();
-                let dt = pairwise(&geo_t, &mapped, mt.area().sqrt());
-                let mut sum = 0.0;
-                let mut n = 0.0;
-                for i in 0..samples.len() {
-                    for j in 0..samples.len() {
-                        if i != j {
-                            sum += (ds[i][j] - dt[i][j]).abs();
-                            n += 1.0;
-                        }
-                    }
-                }
-                sum / n
+                geodesic_distortion(&ds, &samples, r.src_positions(), &geo_t, r.tgt_positions(), mt.area().sqrt()).unwrap()
             };
             let mut line = format!(
                 "  cand {ci}: angle {:6.1} corr {:.3}",
