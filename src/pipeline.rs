@@ -611,7 +611,10 @@ pub fn match_prepared_with(
 
 /// The candidate to finish: under [`SelectionCriterion::Extremities`] the smallest finite extremity
 /// mismatch, ties (within [`SELECTION_TIE`]) decided by the residual, and the residual alone when no mismatch
-/// is finite; under [`SelectionCriterion::Residual`] the smallest residual. `None` when there is no candidate.
+/// is finite; under [`SelectionCriterion::Residual`] the smallest residual; under
+/// [`SelectionCriterion::DistortionExtremities`] the smallest `distortion / best + mismatch / best` (the
+/// distortion alone without finite mismatches, the residual without finite distortions). `None` when there is
+/// no candidate.
 fn choose_candidate(residuals: &[f64], mismatches: &[f64], distortions: &[f64], criterion: SelectionCriterion) -> Option<usize> {
     let by_residual = |set: &mut dyn Iterator<Item = usize>| set.min_by(|&a, &b| residuals[a].total_cmp(&residuals[b]));
     let best = |v: &[f64]| v.iter().copied().filter(|m| m.is_finite()).fold(f64::INFINITY, f64::min);
