@@ -21,7 +21,7 @@
 //! Why intrinsic Delaunay: on a mesh with obtuse triangles the cotangent weights of many edges are negative,
 //! `M + t S` is no M-matrix, and far from the source (where the heat is below the solve's round-off) the heat
 //! step changes sign and the normalised gradient points anywhere. On the Sumner cat-01 (7207 vertices) the
-//! distances from three sources came out 24%, 15% and 43% short on average (mean relative error against fast
+//! distances from three sources came out 66%, 24% and 43% short on average (mean relative error against fast
 //! marching on the twice-subdivided mesh), up to 0.7-1.2 sqrt(area) short at the far end; on the intrinsic
 //! Delaunay triangulation the mean relative error is 1.3-2.9% there (`GEODESIC_CHECK=cat-01 cargo run
 //! --release --example landmark_lab`). On meshes that are already Delaunay nothing changes.
@@ -113,8 +113,8 @@ pub struct HeatOptions {
     /// ([`crate::operators::IntrinsicTriangulation`]: same surface and vertices, edges flipped until every
     /// edge is locally Delaunay) instead of the mesh's own triangles. Default true: on meshes with obtuse
     /// triangles the extrinsic cotangent weights turn negative and the far field of the heat step breaks down
-    /// (Sumner cat-01: mean relative error 24-66% against a refined fast-marching reference, 1-2% with this
-    /// option; docs/bench.md "Geodesics"). On meshes that are already Delaunay nothing changes.
+    /// (Sumner cat-01: mean relative error 24-66% against a refined fast-marching reference, 1.3-2.9% with
+    /// this option; docs/bench.md "Geodesics"). On meshes that are already Delaunay nothing changes.
     pub intrinsic_delaunay: bool,
 }
 

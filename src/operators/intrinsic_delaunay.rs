@@ -5,7 +5,7 @@
 //!
 //! Why: on meshes with obtuse triangles (the Sumner poses, for example) the extrinsic cotangent weights of
 //! many edges are negative; the heat method's heat step then oscillates in sign far from the source, where the
-//! heat is below the solve's round-off, and its distances come out 25-65% short there (docs/bench.md,
+//! heat is below the solve's round-off, and its distances come out 24-66% short there on average (docs/bench.md,
 //! "Geodesics"). On the intrinsic Delaunay triangulation they do not.
 //!
 //! Conventions: faces keep the input's orientation; `lengths[f][k]` is the length (model units) of the edge
