@@ -28,6 +28,7 @@ pub mod operators;
 pub mod pipeline;
 pub mod optical_flow;
 pub mod progress;
+pub mod refine;
 pub mod sphere;
 
 pub use error::{Error, MeshError, NumericalError, Result};

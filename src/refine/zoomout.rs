@@ -1,0 +1,279 @@
+//! Spectral refinement of a vertex-to-vertex map by ZoomOut (Melzi, Ren, Rodolà, Sharma, Wonka,
+//! Ovsjanikov, "ZoomOut: Spectral Upsampling for Efficient Shape Correspondence", SIGGRAPH Asia 2019).
+//!
+//! Given a map `T` from source vertices to target vertices and the Laplace-Beltrami eigenbases `Phi_S`
+//! (`n_S x K`) and `Phi_T` (`n_T x K`), each `M`-orthonormal on its unit-area shape, one round at basis size
+//! `k`:
+//! 1. the functional map `C = Phi_S[:, :k]^T M_S Pi_T Phi_T[:, :k]` (`k x k`), where `Pi_T` is the 0/1
+//!    matrix of `T`: the least-squares transfer of target functions to the source;
+//! 2. the new map: every source vertex `i` goes to the target vertex whose spectral coordinates
+//!    `Phi_T[j, :k]` are nearest to `Phi_S[i, :k] C` (exact nearest neighbour, [`super::kd_tree`]).
+//!
+//! `k` grows from [`ZoomOutOptions::k_start`] to [`ZoomOutOptions::k_end`] by
+//! [`ZoomOutOptions::step`]. Starting small keeps the map smooth while the basis grows; at the end the
+//! map is as detailed as `k_end` eigenfunctions can resolve. The result is a vertex map
+//! ([`vertex_points`] makes it surface points). Interpolating within the triangles around the chosen vertex
+//! (the point whose interpolated coordinates are nearest) was measured worse than the vertex itself (horse0
+//! -> horse15: mean NGE 0.0222 vs 0.0199; built-in sample pair 0.0068 vs 0.0049) and is not offered.
+//!
+//! The method assumes the shapes are close to isometric (their eigenfunctions then correspond through a
+//! nearly orthogonal `C`); it keeps the global choice of the input map (a map onto the mirror image stays
+//! one) and improves its local accuracy.
+
+use crate::error::Result;
+use crate::nearest_point::SurfacePoint;
+use crate::operators::eigen::EigenPairs;
+use crate::operators::{mass_matrix, MassKind};
+use crate::progress::Progress;
+use crate::TriMesh;
+
+use super::kd_tree::KdTree;
+
+/// Parameters of [`zoomout`]. Basis sizes count eigenfunctions, the constant one included.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ZoomOutOptions {
+    /// Basis size of the first round. Default 20.
+    pub k_start: usize,
+    /// Basis size of the last round (clamped to the eigenpairs available). Default 100 (the pipeline's
+    /// HKS eigenpairs, so the refinement needs no second eigensolve).
+    pub k_end: usize,
+    /// Growth of the basis per round (>= 1). Default 10: 9 rounds from 20 to 100.
+    pub step: usize,
+    /// Weight `w` of the anchor term (see [`Anchors`]): the search minimises
+    /// `|Phi_S[i] C - Phi_T[j]|^2 + w^2 |a_S[i] - a_T[j]|^2`, with `Phi` the eigenfunctions of the unit-area
+    /// shapes (`M`-orthonormal, so of order 1) and `a` the anchor positions (for the pipeline: the
+    /// registered spheres, unit radius; chord lengths). 0 = plain ZoomOut. Default 10: on the built-in
+    /// sample pair plain ZoomOut sent parts of a leg onto the mirror leg (p99 NGE 0.043 -> 0.16), with the
+    /// anchors at weight 10 p99 fell to 0.033; weights 3 / 10 / 30 on six Sumner and TOSCA pairs in
+    /// docs/registration.md section 9.
+    pub anchor_weight: f64,
+}
+
+impl Default for ZoomOutOptions {
+    fn default() -> Self {
+        Self { k_start: 20, k_end: 100, step: 10, anchor_weight: 10.0 }
+    }
+}
+
+/// Positions that tie the refined map to the input map's geometry: `source[i]` and `target[j]` in one
+/// common 3-D frame (for the pipeline: the registered source and target spheres), so that a vertex is not
+/// sent far from where the input map put it (for example onto the mirror-symmetric limb, where the
+/// spectral coordinates alone can be nearly as close).
+#[derive(Debug, Clone, Copy)]
+pub struct Anchors<'a> {
+    /// #V_S positions.
+    pub source: &'a [crate::math::Vec3],
+    /// #V_T positions.
+    pub target: &'a [crate::math::Vec3],
+}
+
+/// A shape's spectral coordinates: the first `k` eigenfunctions at every vertex, and the same rows
+/// multiplied by the mass matrix of the eigenproblem (for the `M`-inner products of the functional map).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpectralBasis {
+    /// Vertices `n`.
+    pub n: usize,
+    /// Eigenfunctions `k`.
+    pub k: usize,
+    /// Row-major `n x k`: `rows[v * k + i] = phi_i(v)`.
+    pub rows: Vec<f64>,
+    /// Row-major `n x k`: `(M phi_i)(v)`.
+    pub mass_rows: Vec<f64>,
+}
+
+impl SpectralBasis {
+    /// The basis of `pairs` (eigenpairs of `unit_mesh`, `M`-orthonormal for the mass of kind `mass`, as
+    /// [`crate::hks::HksSolver`] computes them on the unit-area copy of a mesh).
+    ///
+    /// # Panics
+    /// If `pairs.n != unit_mesh.vertex_count()`.
+    pub fn new(pairs: &EigenPairs, unit_mesh: &TriMesh, mass: MassKind) -> Self {
+        let (n, k) = (pairs.n, pairs.len());
+        assert_eq!(n, unit_mesh.vertex_count(), "eigenpairs and mesh differ in size");
+        let m = mass_matrix(unit_mesh, mass);
+        let mut rows = vec![0.0; n * k];
+        let mut mass_rows = vec![0.0; n * k];
+        for i in 0..k {
+            let phi = pairs.vector(i);
+            for v in 0..n {
+                rows[v * k + i] = phi[v];
+            }
+            for (col, column) in m.col_iter().enumerate() {
+                let x = phi[col];
+                for (&r, &a) in column.row_indices().iter().zip(column.values()) {
+                    mass_rows[r * k + i] += a * x;
+                }
+            }
+        }
+        Self { n, k, rows, mass_rows }
+    }
+
+    /// The first `k` spectral coordinates of vertex `v`.
+    fn row(&self, v: usize, k: usize) -> &[f64] {
+        &self.rows[v * self.k..v * self.k + k]
+    }
+
+}
+
+/// What [`zoomout`] returns: the refined vertex map and the last round's source embedding.
+#[derive(Debug, Clone)]
+pub struct ZoomOutMap {
+    /// For each source vertex, its target vertex.
+    pub vertices: Vec<usize>,
+    /// Basis size of the last round.
+    pub k: usize,
+    /// Row-major `n_S x k`: `Phi_S[i, :k] C` of the last round, the spectral coordinates each source vertex
+    /// looked for on the target.
+    pub embedding: Vec<f64>,
+    /// Fraction of source vertices whose target vertex changed, from the input map to the result.
+    pub changed: f64,
+}
+
+/// Refines `map` (for each source vertex a target vertex) by ZoomOut with the given bases, tied to
+/// `anchors` when given and `opts.anchor_weight > 0`.
+///
+/// Progress is reported as `(stage, round / rounds)`.
+///
+/// # Errors
+/// [`crate::Error::InvalidOption`] when `map` or `anchors` have the wrong length, `map` an index out of
+/// range, a basis is empty or `opts` is inconsistent (`step == 0`, `k_start == 0`, `k_start > k_end`, a
+/// negative or non-finite `anchor_weight`); [`crate::Error::Cancelled`].
+pub fn zoomout(
+    source: &SpectralBasis,
+    target: &SpectralBasis,
+    map: &[usize],
+    anchors: Option<Anchors>,
+    opts: &ZoomOutOptions,
+    progress: &Progress,
+    stage: &str,
+) -> Result<ZoomOutMap> {
+    let bad = |message: String| Err(crate::Error::InvalidOption { name: "zoomout", message });
+    if map.len() != source.n {
+        return bad(format!("map has {} entries for {} source vertices", map.len(), source.n));
+    }
+    if let Some(&j) = map.iter().find(|&&j| j >= target.n) {
+        return bad(format!("map points to target vertex {j} of {}", target.n));
+    }
+    if opts.step == 0 || opts.k_start == 0 || opts.k_start > opts.k_end {
+        return bad(format!("need 1 <= k_start <= k_end and step >= 1, got {opts:?}"));
+    }
+    if !(opts.anchor_weight.is_finite() && opts.anchor_weight >= 0.0) {
+        return bad(format!("anchor_weight must be finite and >= 0, got {}", opts.anchor_weight));
+    }
+    let anchors = match anchors {
+        Some(a) if opts.anchor_weight > 0.0 => {
+            if a.source.len() != source.n || a.target.len() != target.n {
+                return bad(format!("anchors for {} / {} vertices, bases of {} / {}", a.source.len(), a.target.len(), source.n, target.n));
+            }
+            Some(a)
+        }
+        _ => None,
+    };
+    let extra = if anchors.is_some() { 3 } else { 0 };
+    let w = opts.anchor_weight;
+    let k_max = opts.k_end.min(source.k).min(target.k);
+    if k_max == 0 {
+        return bad("empty spectral basis".into());
+    }
+    let mut sizes = Vec::new();
+    let mut k = opts.k_start.min(k_max);
+    loop {
+        sizes.push(k);
+        if k >= k_max {
+            break;
+        }
+        k = (k + opts.step).min(k_max);
+    }
+    let mut current = map.to_vec();
+    let mut embedding = Vec::new();
+    progress.report(stage, 0.0)?;
+    for (round, &k) in sizes.iter().enumerate() {
+        let c = functional_map(source, target, &current, k);
+        embedding = embed(source, &c, k);
+        let d = k + extra;
+        let mut points = Vec::with_capacity(target.n * d);
+        for v in 0..target.n {
+            points.extend_from_slice(target.row(v, k));
+            if let Some(a) = anchors {
+                points.extend((w * a.target[v]).to_array());
+            }
+        }
+        let tree = KdTree::new(&points, d);
+        let query = |i: usize, t: &mut usize| {
+            let mut q = Vec::with_capacity(d);
+            q.extend_from_slice(&embedding[i * k..(i + 1) * k]);
+            if let Some(a) = anchors {
+                q.extend((w * a.source[i]).to_array());
+            }
+            if let Some((j, _)) = tree.nearest(&q, Some(*t)) {
+                *t = j;
+            }
+        };
+        // each query is independent of the others: the same answer serially and in parallel
+        #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
+        {
+            use rayon::prelude::*;
+            current.par_iter_mut().enumerate().for_each(|(i, t)| query(i, t));
+        }
+        #[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
+        current.iter_mut().enumerate().for_each(|(i, t)| query(i, t));
+        progress.report(stage, (round + 1) as f64 / sizes.len() as f64)?;
+    }
+    let changed = current.iter().zip(map).filter(|(a, b)| a != b).count() as f64 / map.len().max(1) as f64;
+    Ok(ZoomOutMap { vertices: current, k: *sizes.last().expect("at least one round"), embedding, changed })
+}
+
+/// `C = Phi_S[:, :k]^T M_S Pi Phi_T[:, :k]`, row-major `k x k`.
+fn functional_map(source: &SpectralBasis, target: &SpectralBasis, map: &[usize], k: usize) -> Vec<f64> {
+    let mut c = vec![0.0; k * k];
+    for (i, &j) in map.iter().enumerate() {
+        let ms = &source.mass_rows[i * source.k..i * source.k + k];
+        let pt = target.row(j, k);
+        for (a, &w) in ms.iter().enumerate() {
+            for (cab, &p) in c[a * k..(a + 1) * k].iter_mut().zip(pt) {
+                *cab += w * p;
+            }
+        }
+    }
+    c
+}
+
+/// `Phi_S[:, :k] C`, row-major `n_S x k`.
+fn embed(source: &SpectralBasis, c: &[f64], k: usize) -> Vec<f64> {
+    let mut e = vec![0.0; source.n * k];
+    for i in 0..source.n {
+        let row = source.row(i, k);
+        let out = &mut e[i * k..(i + 1) * k];
+        for (a, &s) in row.iter().enumerate() {
+            for (o, &cab) in out.iter_mut().zip(&c[a * k..(a + 1) * k]) {
+                *o += s * cab;
+            }
+        }
+    }
+    e
+}
+
+/// Each of `vertices` as a surface point of `mesh`: the first face (in file order) that has it as a corner,
+/// weight 1 on that corner; face 0 for a vertex in no face (never for a validated mesh).
+pub fn vertex_points(vertices: &[usize], mesh: &TriMesh) -> Vec<SurfacePoint> {
+    let mut corner: Vec<Option<(usize, usize)>> = vec![None; mesh.vertex_count()];
+    for (f, face) in mesh.faces.iter().enumerate() {
+        for (c, &v) in face.iter().enumerate() {
+            if let Some(slot) = corner.get_mut(v) {
+                slot.get_or_insert((f, c));
+            }
+        }
+    }
+    vertices
+        .iter()
+        .map(|&v| match corner.get(v).copied().flatten() {
+            Some((face, c)) => {
+                let mut bary = [0.0; 3];
+                bary[c] = 1.0;
+                SurfacePoint { face, bary }
+            }
+            None => SurfacePoint { face: 0, bary: [1.0, 0.0, 0.0] },
+        })
+        .collect()
+}
