@@ -113,6 +113,7 @@ fn prepared(key: &str, mesh: &TriMesh, options: &MatchOptions) -> PreparedShape 
         sphere,
         sphere_diagnostics: Default::default(),
         channels: hks_channels_with(&hks, &options.hks_times, options.channels),
+        eigenpairs: hks.eigenpairs().clone(),
         seconds: (secs, 0.0),
     }
 }

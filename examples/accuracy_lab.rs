@@ -94,6 +94,7 @@ fn main() {
                     sphere: s.positions.clone(),
                     sphere_diagnostics: s.diagnostics.clone(),
                     channels: hks_channels_with(h, &mopts.hks_times, mopts.channels),
+                    eigenpairs: h.eigenpairs().clone(),
                     seconds: (0.0, 0.0),
                 };
                 let (ps, pt) = (prep(&src, &ss, &hs), prep(&tgt, &st, &ht));

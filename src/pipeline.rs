@@ -3,7 +3,8 @@
 //! Stages: validate -> sphere map (both meshes) -> HKS (both) -> SO(3) rotation candidates -> Horn-Schunck
 //! registration of every candidate on the coarse levels, the one whose map best carries the shapes'
 //! extremities onto each other (or with the smallest residual; [`SelectionCriterion`]) finished -> forward and
-//! backward maps by nearest point on the registered spheres. Progress is reported through [`Progress`] as
+//! backward maps by nearest point on the registered spheres -> spectral refinement of both maps (ZoomOut,
+//! [`Refinement`]; beyond the base method). Progress is reported through [`Progress`] as
 //! `(stage, fraction)`; cancelling returns [`Error::Cancelled`]. The result depends only on the inputs and
 //! the options: there is no hidden randomness and no dependence on thread scheduling.
 
@@ -26,6 +27,8 @@ use crate::mesh::validate;
 use crate::nearest_point::{MeshLocator, SurfacePoint};
 use crate::optical_flow::pyramid::FlowProblem;
 use crate::optical_flow::{self, GridKind, RegistrationOptions};
+use crate::operators::eigen::EigenPairs;
+use crate::refine::{self, Anchors, SpectralBasis, ZoomOutOptions};
 use crate::sphere::count_inverted;
 use crate::sphere::{sphere_map, SphereDiagnostics, SphereMapOptions};
 use crate::{Error, Progress, Result, TriMesh};
@@ -136,6 +139,24 @@ pub struct MatchOptions {
     /// Largest distance, units of sqrt(area), between a mapped extremity and its partner for the pair to
     /// become a landmark (both directions). Default [`crate::landmarks::LANDMARK_DISTANCE`] (0.1).
     pub landmark_distance: f64,
+    /// Refinement of the dense maps after the registration ([`Refinement`]). Default `zoomout`.
+    pub refinement: Refinement,
+    /// Parameters of the ZoomOut refinement ([`crate::refine::ZoomOutOptions`]; basis sizes are clamped to
+    /// `hks_eigenpairs`).
+    pub zoomout: ZoomOutOptions,
+}
+
+/// How the dense maps are refined after the registration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Refinement {
+    /// The maps of the registered spheres as they are (the base method).
+    None,
+    /// Spectral upsampling of both vertex maps ([`crate::refine::zoomout()`]) in the HKS eigenbases (no second
+    /// eigensolve); each source vertex then maps to a target vertex (barycentric weight 1), and likewise
+    /// backwards. Measured in docs/registration.md section 9.
+    #[default]
+    Zoomout,
 }
 
 impl Default for MatchOptions {
@@ -165,6 +186,8 @@ impl Default for MatchOptions {
             sphere_distortion: 0.1,
             landmark_weight: 0.0,
             landmark_distance: crate::landmarks::LANDMARK_DISTANCE,
+            refinement: Refinement::default(),
+            zoomout: ZoomOutOptions::default(),
         }
     }
 }
@@ -226,6 +249,10 @@ impl MatchOptions {
         }
         if !(self.landmark_distance.is_finite() && self.landmark_distance > 0.0) {
             return bad("landmark_distance", format!("must be positive, got {}", self.landmark_distance));
+        }
+        let z = &self.zoomout;
+        if z.step == 0 || z.k_start == 0 || z.k_start > z.k_end || !(z.anchor_weight.is_finite() && z.anchor_weight >= 0.0) {
+            return bad("zoomout", format!("need 1 <= k_start <= k_end, step >= 1 and a finite anchor_weight >= 0, got {z:?}"));
         }
         for row in &self.channel_weights {
             if row.len() != self.hks_times.len() || row.iter().any(|w| !(w.is_finite() && *w >= 0.0)) || row.iter().all(|w| *w == 0.0) {
@@ -329,7 +356,10 @@ pub struct MatchReport {
     /// Landmark pairs `(source vertex, target vertex)` whose geodesic distances were added as channels
     /// ([`MatchOptions::landmark_weight`]; empty when off or when no extremities matched).
     pub landmarks: Vec<(usize, usize)>,
-    /// Map quality figures.
+    /// Fractions of source and of target vertices whose nearest vertex the refinement changed
+    /// ([`MatchOptions::refinement`]; 0 when off).
+    pub refinement_changed: (f64, f64),
+    /// Map quality figures (of the returned maps, after the refinement).
     pub bijectivity: Bijectivity,
     /// Where the flow ran: "gpu" when every solve of the run ran on the GPU, else "cpu" (also after a
     /// fallback mid-run; see `flow_notices`).
@@ -453,6 +483,9 @@ pub fn hks_channels_with(solver: &HksSolver, times: &[f64], kind: ChannelKind) -
         .collect()
 }
 
+/// Progress stage name of the map refinement ([`Refinement::Zoomout`]).
+pub const STAGE_REFINEMENT: &str = "spectral refinement";
+
 /// A progress callback mapping a sub-task's fraction `f` to `offset + width * f` of `progress`.
 fn progress_scaled<'p>(progress: &'p Progress<'p>, offset: f64, width: f64) -> impl Fn(&str, f64) -> bool + 'p {
     move |stage: &str, f: f64| progress.report(stage, offset + width * f).is_ok()
@@ -512,6 +545,9 @@ pub struct PreparedShape {
     pub sphere_diagnostics: SphereDiagnostics,
     /// Registration channels ([`hks_channels`]), one per HKS time, each #V.
     pub channels: Vec<Vec<f64>>,
+    /// The Laplace-Beltrami eigenpairs of the unit-area copy of the mesh behind the channels (consistent
+    /// mass, [`MatchOptions::hks_eigenpairs`] of them): the basis of the [`Refinement::Zoomout`] refinement.
+    pub eigenpairs: EigenPairs,
     /// Seconds spent: (sphere map, HKS).
     pub seconds: (f64, f64),
 }
@@ -535,6 +571,7 @@ pub fn prepare(mesh: &TriMesh, options: &MatchOptions, progress: &Progress) -> R
         sphere: sphere.positions,
         sphere_diagnostics: sphere.diagnostics,
         channels,
+        eigenpairs: solver.eigenpairs().clone(),
         seconds: (timer.stages[0].1, timer.stages[1].1),
     })
 }
@@ -843,12 +880,45 @@ pub async fn match_prepared_async(
 
     progress.report("maps", 0.0)?;
     let tgt_locator = MeshLocator::try_new(&reg.tgt_positions, &target.faces)?;
-    let (forward, forward_vertices) = nearest_maps(&reg.src_positions, &tgt_locator);
+    let (mut forward, mut forward_vertices) = nearest_maps(&reg.src_positions, &tgt_locator);
     progress.report("maps", 0.5)?;
     let src_locator = MeshLocator::try_new(&reg.src_positions, &source.faces)?;
-    let (backward, backward_vertices) = nearest_maps(&reg.tgt_positions, &src_locator);
+    let (mut backward, mut backward_vertices) = nearest_maps(&reg.tgt_positions, &src_locator);
     progress.report("maps", 1.0)?;
     timer.mark("maps");
+    let mut refinement_changed = (0.0, 0.0);
+    if options.refinement == Refinement::Zoomout {
+        let mass = HksOptions::default().mass;
+        let src_basis = SpectralBasis::new(&src.eigenpairs, &source.normalized_unit_area().0, mass);
+        let tgt_basis = SpectralBasis::new(&tgt.eigenpairs, &target.normalized_unit_area().0, mass);
+        let half = |offset: f64| progress_scaled(progress, offset, 0.5);
+        let (first, second) = (half(0.0), half(0.5));
+        let (src_sphere, tgt_sphere) = (&reg.src_positions[..], &reg.tgt_positions[..]);
+        let fwd = refine::zoomout(
+            &src_basis,
+            &tgt_basis,
+            &forward_vertices,
+            Some(Anchors { source: src_sphere, target: tgt_sphere }),
+            &options.zoomout,
+            &Progress::new(&first),
+            STAGE_REFINEMENT,
+        )?;
+        let bwd = refine::zoomout(
+            &tgt_basis,
+            &src_basis,
+            &backward_vertices,
+            Some(Anchors { source: tgt_sphere, target: src_sphere }),
+            &options.zoomout,
+            &Progress::new(&second),
+            STAGE_REFINEMENT,
+        )?;
+        refinement_changed = (fwd.changed, bwd.changed);
+        forward = refine::vertex_points(&fwd.vertices, target);
+        backward = refine::vertex_points(&bwd.vertices, source);
+        forward_vertices = fwd.vertices;
+        backward_vertices = bwd.vertices;
+        timer.mark(STAGE_REFINEMENT);
+    }
     stage_seconds.extend(timer.stages);
 
     let report = MatchReport {
@@ -860,6 +930,7 @@ pub async fn match_prepared_async(
         rotation: rows(rotation),
         realign_degrees,
         landmarks,
+        refinement_changed,
         candidates: reports,
         bijectivity: bijectivity(source, &forward_vertices, &backward_vertices, target.vertex_count()),
         flow_device: if gpu_solves > 0 && cpu_solves == 0 { "gpu" } else { "cpu" }.into(),

@@ -173,7 +173,7 @@ function mapHash(c) {
 
 // ---------------------------------------------------------------------------------------------------- options
 function readOptions({ forMatch = true } = {}) {
-  const opts = { grid: $('opt-grid').value, flow: $('opt-flow').value };
+  const opts = { grid: $('opt-grid').value, flow: $('opt-flow').value, refinement: $('opt-refinement').value };
   const lv = $('opt-levels').value.trim();
   if (lv) {
     const parts = lv.split(/[\s,]+/).filter(Boolean);
@@ -191,6 +191,7 @@ function readOptions({ forMatch = true } = {}) {
 function writeOptions(o) {
   if (o.grid) $('opt-grid').value = o.grid;
   if (o.flow) $('opt-flow').value = o.flow;
+  $('opt-refinement').value = o.refinement === 'none' ? 'none' : 'zoomout';
   $('opt-levels').value = o.levels ? o.levels.join(',') : '';
   $('opt-alpha').value = o.alpha !== undefined ? String(o.alpha) : '';
 }
@@ -201,6 +202,7 @@ function currentLink() {
   try { opts = readOptions({ forMatch: false }); } catch (_) { opts = {}; }
   if (opts.grid === 'cube') delete opts.grid;
   if (opts.flow === 'auto') delete opts.flow;
+  if (opts.refinement === 'zoomout') delete opts.refinement;
   const inp = (slot) => state.inputs[slot] || state.missing[slot] || null;
   const hash = writeLink({ src: inp('src'), tgt: inp('tgt'), options: opts, camera: viewer.getCamera(), pick: state.pick });
   const url = new URL(window.location.href);
@@ -597,7 +599,7 @@ function wire() {
   $('match-btn').addEventListener('click', runMatch);
   $('cancel-btn').addEventListener('click', cancel);
   $('colour-mode').addEventListener('change', recolour);
-  for (const id of ['opt-grid', 'opt-flow', 'opt-levels', 'opt-alpha']) $(id).addEventListener('change', updateAddressBar);
+  for (const id of ['opt-grid', 'opt-flow', 'opt-refinement', 'opt-levels', 'opt-alpha']) $(id).addEventListener('change', updateAddressBar);
   $('copy-link-btn').addEventListener('click', async () => {
     const link = currentLink();
     test.lastLink = link;

@@ -3,6 +3,7 @@
 //
 //   src, tgt   sample:NAME | url:URL | file:NAME   (a bare http(s) URL also counts as url:)
 //   grid       cube | equirect          flow   auto | gpu | cpu
+//   refine     zoomout | none (spectral refinement of the maps; zoomout is the default and left out)
 //   levels     comma-separated integers, coarse to fine     alpha  number > 0
 //   cam        six numbers: camera position and orbit target (view units)
 //   pick       s<vertex> or t<vertex>: a picked vertex of the source or target
@@ -40,6 +41,8 @@ export function readLink(loc) {
   if (grid === 'cube' || grid === 'equirect') opts.grid = grid;
   const flow = params.get('flow');
   if (flow === 'auto' || flow === 'gpu' || flow === 'cpu') opts.flow = flow;
+  const refine = params.get('refine');
+  if (refine === 'zoomout' || refine === 'none') opts.refinement = refine;
   const levels = params.get('levels');
   if (levels && /^\d+(,\d+)*$/.test(levels)) opts.levels = levels.split(',').map(Number);
   const alpha = params.get('alpha');
@@ -64,6 +67,7 @@ export function writeLink({ src, tgt, options = {}, camera, pick }) {
   if (tgt) p.set('tgt', formatInput(tgt));
   if (options.grid) p.set('grid', options.grid);
   if (options.flow) p.set('flow', options.flow);
+  if (options.refinement) p.set('refine', options.refinement);
   if (options.levels && options.levels.length) p.set('levels', options.levels.join(','));
   if (options.alpha !== undefined) p.set('alpha', String(options.alpha));
   if (camera) p.set('cam', camera.map((x) => Number(x.toFixed(4))).join(','));

@@ -1,5 +1,5 @@
 //! Refinement of a dense map after the registration (beyond the base method): spectral upsampling of the
-//! vertex map ([`zoomout`]), with the exact high-dimensional nearest-neighbour search it needs
+//! vertex map ([`zoomout()`], module [`mod@zoomout`]), with the exact high-dimensional nearest-neighbour search it needs
 //! ([`kd_tree`]).
 
 pub mod kd_tree;

@@ -43,16 +43,18 @@ pub struct ZoomOutOptions {
     /// Weight `w` of the anchor term (see [`Anchors`]): the search minimises
     /// `|Phi_S[i] C - Phi_T[j]|^2 + w^2 |a_S[i] - a_T[j]|^2`, with `Phi` the eigenfunctions of the unit-area
     /// shapes (`M`-orthonormal, so of order 1) and `a` the anchor positions (for the pipeline: the
-    /// registered spheres, unit radius; chord lengths). 0 = plain ZoomOut. Default 10: on the built-in
-    /// sample pair plain ZoomOut sent parts of a leg onto the mirror leg (p99 NGE 0.043 -> 0.16), with the
-    /// anchors at weight 10 p99 fell to 0.033; weights 3 / 10 / 30 on six Sumner and TOSCA pairs in
-    /// docs/registration.md section 9.
+    /// registered spheres, unit radius; chord lengths). 0 = plain ZoomOut. Default 20. Measured (mean NGE,
+    /// docs/registration.md section 9): without anchors parts of a leg of the built-in sample pair went to
+    /// the mirror leg (p99 0.043 -> 0.16); first 10 + 10 Sumner pairs, weight 10 / 20 / 40: cat 0.0292 /
+    /// 0.0261 / 0.0257, lion 0.0244 / 0.0229 / 0.0233 (no refinement: 0.0305, 0.0298); 4 TOSCA pairs per
+    /// class, weight 5 / 10 / 20, mean over the 29 pairs that are not a wrong global match: 0.0197 / 0.0200
+    /// / 0.0210 (no refinement: 0.0334).
     pub anchor_weight: f64,
 }
 
 impl Default for ZoomOutOptions {
     fn default() -> Self {
-        Self { k_start: 20, k_end: 100, step: 10, anchor_weight: 10.0 }
+        Self { k_start: 20, k_end: 100, step: 10, anchor_weight: 20.0 }
     }
 }
 

@@ -1,0 +1,115 @@
+//! The spectral refinement (`cubecorr::refine`, ZoomOut) on generated shapes: it repairs a perturbed
+//! identity map between two copies of a shape, it improves a registered pose pair, and it keeps the
+//! identity of identical inputs. Run: `cargo test --release --test refine -- --nocapture` (prints the
+//! figures).
+
+use cubecorr::eval::GroundTruth;
+use cubecorr::evaluate::evaluate_forward;
+use cubecorr::hks::{HksOptions, HksSolver};
+use cubecorr::mesh::generate::{creature, sample, CreatureParams};
+use cubecorr::pipeline::{run, MatchOptions, Refinement};
+use cubecorr::refine::{vertex_points, zoomout, SpectralBasis, ZoomOutOptions};
+use cubecorr::{Progress, TriMesh};
+
+fn basis(mesh: &TriMesh, k: usize) -> SpectralBasis {
+    let opts = HksOptions { k, ..HksOptions::default() };
+    let solver = HksSolver::new(mesh, &opts, &Progress::none()).expect("eigenpairs");
+    SpectralBasis::new(solver.eigenpairs(), &mesh.normalized_unit_area().0, opts.mass)
+}
+
+/// Seeded xorshift64.
+fn next(state: &mut u64) -> u64 {
+    *state ^= *state << 13;
+    *state ^= *state >> 7;
+    *state ^= *state << 17;
+    *state
+}
+
+fn neighbours(mesh: &TriMesh) -> Vec<Vec<usize>> {
+    let mut adj = vec![Vec::new(); mesh.vertex_count()];
+    for f in &mesh.faces {
+        for k in 0..3 {
+            let (a, b) = (f[k], f[(k + 1) % 3]);
+            if !adj[a].contains(&b) {
+                adj[a].push(b);
+                adj[b].push(a);
+            }
+        }
+    }
+    adj
+}
+
+fn mean_distance(mesh: &TriMesh, map: &[usize]) -> f64 {
+    let s = mesh.area().sqrt();
+    map.iter().enumerate().map(|(i, &j)| (mesh.positions[i] - mesh.positions[j]).length()).sum::<f64>() / map.len() as f64 / s
+}
+
+#[test]
+fn zoomout_repairs_a_perturbed_identity_map() {
+    let mesh = creature(&CreatureParams::default(), 40);
+    let b = basis(&mesh, 60);
+    // every vertex moved by a random walk of 3 steps along edges (seeded)
+    let adj = neighbours(&mesh);
+    let mut state = 0x2545f4914f6cdd1d_u64;
+    let perturbed: Vec<usize> = (0..mesh.vertex_count())
+        .map(|mut v| {
+            for _ in 0..3 {
+                v = adj[v][(next(&mut state) % adj[v].len() as u64) as usize];
+            }
+            v
+        })
+        .collect();
+    let opts = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 0.0 };
+    let refined = zoomout(&b, &b, &perturbed, None, &opts, &Progress::none(), "test").expect("zoomout");
+    let exact_before = perturbed.iter().enumerate().filter(|(i, j)| i == *j).count() as f64 / perturbed.len() as f64;
+    let exact = refined.vertices.iter().enumerate().filter(|(i, j)| i == *j).count() as f64 / perturbed.len() as f64;
+    let (before, after) = (mean_distance(&mesh, &perturbed), mean_distance(&mesh, &refined.vertices));
+    println!(
+        "{} vertices: identity on {:.1}% -> {:.1}% of them, mean distance {before:.4} -> {after:.5} sqrt(area)",
+        mesh.vertex_count(),
+        100.0 * exact_before,
+        100.0 * exact
+    );
+    // measured: identity on 4.6% -> 87.9% of the vertices, mean distance 0.048 -> 0.0048
+    assert!(exact > 0.8, "identity recovered on {exact}");
+    assert!(after < 0.2 * before, "mean distance {before} -> {after}");
+    // the surface points are the chosen vertices themselves
+    let points = vertex_points(&refined.vertices, &mesh);
+    for (p, &v) in points.iter().zip(&refined.vertices) {
+        let corner = mesh.faces[p.face].iter().position(|&u| u == v).expect("a corner of the face");
+        assert_eq!(p.bary[corner], 1.0);
+    }
+}
+
+#[test]
+fn zoomout_rejects_bad_input() {
+    let mesh = creature(&CreatureParams::default(), 24);
+    let b = basis(&mesh, 20);
+    let n = mesh.vertex_count();
+    let ok = ZoomOutOptions { k_start: 5, k_end: 20, step: 5, anchor_weight: 0.0 };
+    assert!(zoomout(&b, &b, &vec![0; n - 1], None, &ok, &Progress::none(), "t").is_err());
+    assert!(zoomout(&b, &b, &vec![n; n], None, &ok, &Progress::none(), "t").is_err());
+    for bad in [ZoomOutOptions { step: 0, ..ok.clone() }, ZoomOutOptions { k_start: 30, ..ok.clone() }, ZoomOutOptions { k_start: 0, ..ok }] {
+        assert!(zoomout(&b, &b, &(0..n).collect::<Vec<_>>(), None, &bad, &Progress::none(), "t").is_err(), "{bad:?}");
+    }
+}
+
+#[test]
+fn refinement_improves_the_sample_pair() {
+    // walk -> sit of the built-in sample (identity ground truth): the pipeline without and with the
+    // refinement, the same registration underneath
+    let (a, b) = (sample("creature-walk").expect("sample"), sample("creature-sit").expect("sample"));
+    let base = MatchOptions { levels: vec![16, 32, 64], ..MatchOptions::default() };
+    let mut means = Vec::new();
+    for refinement in [Refinement::None, Refinement::Zoomout] {
+        let r = run(&a, &b, &MatchOptions { refinement, ..base.clone() }, &Progress::none()).expect("run");
+        let e = evaluate_forward(&b, &r.forward, &vec![false; a.vertex_count()], &GroundTruth::Identity, &Progress::none())
+            .expect("evaluate");
+        println!("{refinement:?}: mean NGE {:.4} p95 {:.4} p99 {:.4}, changed {:?}", e.all.mean, e.all.p95, e.all.p99, r.report.refinement_changed);
+        means.push((e.all.mean, e.all.p99));
+    }
+    // measured: mean 0.0133 -> 0.0061, p99 0.044 -> 0.032 (without the anchors p99 rose to 0.16: parts of
+    // a leg went to the mirror leg)
+    assert!(means[1].0 < 0.6 * means[0].0, "mean NGE (none, zoomout) {means:?}");
+    assert!(means[1].1 < means[0].1, "p99 NGE (none, zoomout) {means:?}");
+}
