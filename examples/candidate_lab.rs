@@ -7,7 +7,8 @@
 //! `MATCH` (JSON `MatchOptions`, default `{}`). Further env: `ALL` (also pairs with one candidate),
 //! `REALIGN` (also register again from the rigidly corrected rotation, as `MatchOptions::realign` does),
 //! `EXT_R` / `EXT_CHANNEL` (extremity radius in sqrt(area), channel index; defaults as the pipeline),
-//! `CURV_T` (smoothing time of the mean curvature, unit-area units, default 1e-3).
+//! `CURV_T` (smoothing time of the mean curvature, unit-area units, default 1e-3), `ZOOMOUT` (also the
+//! spectral residual of ZoomOut from the coarse map, without anchors and with weight 20: `zres0`, `zres20`).
 //!
 //! Criteria: `sym` = symmetric signal residual; `dist` = geodesic distortion: mean
 //! |d_S(a, b) - d_T(f(a), f(b))| over pairs of 64 farthest-point samples, each side normalised by the square
@@ -30,6 +31,7 @@ use cubecorr::mesh::io::{read_mesh_file, ReadOptions};
 use cubecorr::nearest_point::MeshLocator;
 use cubecorr::optical_flow::Registrar;
 use cubecorr::pipeline::{prepare, MatchOptions};
+use cubecorr::refine::{zoomout, Anchors, SpectralBasis, ZoomOutOptions};
 use cubecorr::{Progress, TriMesh};
 
 fn data(p: &str) -> String {
@@ -94,6 +96,21 @@ fn correlation(a: &[f64], b: &[f64], w: &[f64]) -> f64 {
     sab / (saa * sbb).sqrt()
 }
 
+/// Mean squared spectral residual `|Phi_S[i] C - Phi_T[T(i)]|^2` over source vertices after ZoomOut from the
+/// registrar's nearest-vertex map (anchor weight `w` on its spheres).
+fn spectral_fit(r: &Registrar, bs: &SpectralBasis, bt: &SpectralBasis, mt: &TriMesh, w: f64) -> f64 {
+    let loc = MeshLocator::new(r.tgt_positions(), &mt.faces);
+    let fv: Vec<usize> = r.src_positions().iter().map(|p| loc.nearest_vertex(*p)).collect();
+    let opts = ZoomOutOptions { anchor_weight: w, ..ZoomOutOptions::default() };
+    let anchors = Anchors { source: r.src_positions(), target: r.tgt_positions() };
+    let z = zoomout(bs, bt, &fv, Some(anchors), &opts, &Progress::none(), "zoomout").unwrap();
+    let k = z.k;
+    (0..bs.n)
+        .map(|i| (0..k).map(|d| (z.embedding[i * k + d] - bt.rows[z.vertices[i] * bt.k + d]).powi(2)).sum::<f64>())
+        .sum::<f64>()
+        / bs.n as f64
+}
+
 fn main() {
     let curv_t: f64 = std::env::var("CURV_T").ok().and_then(|s| s.parse().ok()).unwrap_or(1e-3);
     let pairs = std::env::var("PAIRS").unwrap_or_else(|_| "david0:david1".into());
@@ -110,6 +127,9 @@ fn main() {
             }
         };
         let gt = truth(a, b);
+        let mass = cubecorr::hks::HksOptions::default().mass;
+        let bs = SpectralBasis::new(&src.eigenpairs, &ms.normalized_unit_area().0, mass);
+        let bt = SpectralBasis::new(&tgt.eigenpairs, &mt.normalized_unit_area().0, mass);
         let geo_s = HeatGeodesics::new(&ms, &HeatOptions::default()).unwrap();
         let geo_t = HeatGeodesics::new(&mt, &HeatOptions::default()).unwrap();
         let samples = farthest_point_samples(&ms, DISTORTION_SAMPLES);
@@ -179,6 +199,10 @@ fn main() {
                 String::new()
             };
             line += &format!(" | coarse sym {:.4} dist {:.4} curv {:.3} ext {:.4}", r.symmetric_residual(), distortion(&r), curv(&r), ext(&r));
+            if std::env::var("ZOOMOUT").is_ok() {
+                let (f0, f20) = (spectral_fit(&r, &bs, &bt, &mt, 0.0), spectral_fit(&r, &bs, &bt, &mt, 20.0));
+                line += &format!(" zres0 {f0:.4} zres20 {f20:.4}");
+            }
             r.run_all(&Progress::none()).unwrap();
             line += &format!(" | final sym {:.4} dist {:.4} curv {:.3} ext {:.4}", r.symmetric_residual(), distortion(&r), curv(&r), ext(&r));
             let reg = r.finish();

@@ -4,7 +4,7 @@
 //! `david0:david1` TOSCA-5k, `creature-walk:creature-sit` the built-in samples, `creature-walk@200:creature-sit@200`
 //! the generated creature at resolution 200), `K` (largest basis size, default 100), `K0` (first, default 20),
 //! `STEP` (default 10), `W` (anchor weight, default 0), `BRUTE` (brute-force search without anchors instead of
-//! the library), `LUMPED` (lumped mass in the functional map). Prints the NGE of the pipeline's maps without
+//! the library), `LUMPED` (lumped mass in the functional map), `NOEVAL` (timings only: no geodesic evaluation, for large meshes). Prints the NGE of the pipeline's maps without
 //! the refinement and of the refined vertex map, and the time of the refinement.
 
 use std::time::Instant;
@@ -141,10 +141,20 @@ fn main() {
                 continue;
             }
         };
+        let t_start = Instant::now();
         let result = match_prepared(&src, &tgt, &opts, &Progress::none()).unwrap();
         let gt = truth(a, b);
         let geo = HeatGeodesics::new(&mt, &HeatOptions::default()).unwrap();
-        let nge = |map: &[usize]| summarize(&evaluate_vertex_map(&mt, &geo, map, &gt, &Progress::none()).unwrap().errors);
+        let t_match = t_start.elapsed().as_secs_f64();
+        println!("{a} -> {b}: {} -> {} vertices, match_prepared {t_match:.1} s", ms.vertex_count(), mt.vertex_count());
+        let noeval = std::env::var("NOEVAL").is_ok();
+        let nge = |map: &[usize]| {
+            if noeval {
+                summarize(&[])
+            } else {
+                summarize(&evaluate_vertex_map(&mt, &geo, map, &gt, &Progress::none()).unwrap().errors)
+            }
+        };
         let before = nge(&result.forward_vertices);
         let t0 = Instant::now();
         let (phis, mass_s, ks) = basis(&ms, k1);
@@ -161,8 +171,14 @@ fn main() {
             let r = cubecorr::refine::zoomout(&bs, &bt, &result.forward_vertices, Some(cubecorr::refine::Anchors { source: &result.source_sphere, target: &result.target_sphere }), &zo, &Progress::none(), "zoomout").unwrap();
             println!("  zoomout alone {:.2} s", tz.elapsed().as_secs_f64());
             let pts = cubecorr::refine::vertex_points(&r.vertices, &mt);
-            let pe = summarize(&evaluate_point_map(&mt, &geo, &pts, &gt, &Progress::none()).unwrap().errors);
-            let pb = summarize(&evaluate_point_map(&mt, &geo, &result.forward, &gt, &Progress::none()).unwrap().errors);
+            let point_nge = |p: &[cubecorr::nearest_point::SurfacePoint]| {
+                if noeval {
+                    summarize(&[])
+                } else {
+                    summarize(&evaluate_point_map(&mt, &geo, p, &gt, &Progress::none()).unwrap().errors)
+                }
+            };
+            let (pe, pb) = (point_nge(&pts), point_nge(&result.forward));
             println!("  points: pipeline mean {:.4} p95 {:.4} p99 {:.4} | refined mean {:.4} p95 {:.4} p99 {:.4} | changed {:.3}", pb.mean, pb.p95, pb.p99, pe.mean, pe.p95, pe.p99, r.changed);
             r.vertices
         };

@@ -9,6 +9,9 @@
 /// Points per leaf.
 const LEAF_SIZE: usize = 12;
 
+/// Points of a cell looked at to choose its split coordinate.
+const SPREAD_SAMPLE: usize = 64;
+
 #[derive(Debug, Clone, Copy)]
 enum Node {
     /// `order[start..end]` are the points of the leaf.
@@ -28,7 +31,8 @@ pub struct KdTree<'a> {
 
 impl<'a> KdTree<'a> {
     /// Builds the tree over `points` (`n x dim`, row-major; `points.len()` a multiple of `dim`). Splits
-    /// every cell at the median of its widest coordinate. `O(n dim log n)`.
+    /// every cell at the median of its widest coordinate (widest over a sample of the cell's points).
+    /// `O(n log n + dim n / 64 log n)`.
     ///
     /// # Panics
     /// If `dim == 0`, `points.len()` is not a multiple of `dim`, or there are more than `u32::MAX` points.
@@ -67,14 +71,28 @@ impl<'a> KdTree<'a> {
         let (dim, points) = (self.dim, self.points);
         let mut lo = vec![f64::INFINITY; dim];
         let mut hi = vec![f64::NEG_INFINITY; dim];
-        for &i in &self.order[start..end] {
+        // the widest coordinate of an evenly strided sample (at most SPREAD_SAMPLE points) of the cell: the
+        // choice only shapes the tree, the search stays exact
+        let stride = ((end - start) / SPREAD_SAMPLE).max(1);
+        for &i in self.order[start..end].iter().step_by(stride) {
             let p = &points[i as usize * dim..(i as usize + 1) * dim];
             for d in 0..dim {
                 lo[d] = lo[d].min(p[d]);
                 hi[d] = hi[d].max(p[d]);
             }
         }
-        let axis = (0..dim).max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b]))).unwrap_or(0);
+        let mut axis = (0..dim).max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b]))).unwrap_or(0);
+        if !(hi[axis] > lo[axis]) && stride > 1 {
+            // the sample was flat: look at every point
+            for &i in &self.order[start..end] {
+                let p = &points[i as usize * dim..(i as usize + 1) * dim];
+                for d in 0..dim {
+                    lo[d] = lo[d].min(p[d]);
+                    hi[d] = hi[d].max(p[d]);
+                }
+            }
+            axis = (0..dim).max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b]))).unwrap_or(0);
+        }
         if !(hi[axis] > lo[axis]) {
             // all points equal (or non-finite): one leaf however large
             self.nodes.push(Node::Leaf { start: start as u32, end: end as u32 });
@@ -221,6 +239,20 @@ mod tests {
                 assert_eq!(i, bi, "n {n} dim {dim}");
                 assert!((d - bd).abs() <= 1e-12 * (1.0 + bd));
             }
+        }
+    }
+
+    #[test]
+    fn a_flat_sample_falls_back_to_every_point() {
+        // the root cell's strided sample (every 31st point of 2000) is all zeros; the others are not
+        let mut s = 77u64;
+        let dim = 5;
+        let points: Vec<f64> =
+            (0..2000 * dim).map(|i| if (i / dim) % 31 == 0 { 0.0 } else { random(&mut s) }).collect();
+        let tree = KdTree::new(&points, dim);
+        for _ in 0..100 {
+            let q: Vec<f64> = (0..dim).map(|_| random(&mut s)).collect();
+            assert_eq!(tree.nearest(&q, None).unwrap().0, brute_force(&points, dim, &q).0);
         }
     }
 

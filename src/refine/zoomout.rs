@@ -28,6 +28,8 @@ use crate::progress::Progress;
 use crate::TriMesh;
 
 use super::kd_tree::KdTree;
+use faer::linalg::matmul::matmul;
+use faer::{Accum, MatMut, MatRef, Par};
 
 /// Parameters of [`zoomout`]. Basis sizes count eigenfunctions, the constant one included.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -195,19 +197,21 @@ pub fn zoomout(
         embedding = embed(source, &c, k);
         let d = k + extra;
         let mut points = Vec::with_capacity(target.n * d);
+        // the anchor coordinates first: a far candidate is then rejected by the search's early exit after
+        // the first few coordinates
         for v in 0..target.n {
-            points.extend_from_slice(target.row(v, k));
             if let Some(a) = anchors {
                 points.extend((w * a.target[v]).to_array());
             }
+            points.extend_from_slice(target.row(v, k));
         }
         let tree = KdTree::new(&points, d);
         let query = |i: usize, t: &mut usize| {
             let mut q = Vec::with_capacity(d);
-            q.extend_from_slice(&embedding[i * k..(i + 1) * k]);
             if let Some(a) = anchors {
                 q.extend((w * a.source[i]).to_array());
             }
+            q.extend_from_slice(&embedding[i * k..(i + 1) * k]);
             if let Some((j, _)) = tree.nearest(&q, Some(*t)) {
                 *t = j;
             }
@@ -226,33 +230,26 @@ pub fn zoomout(
     Ok(ZoomOutMap { vertices: current, k: *sizes.last().expect("at least one round"), embedding, changed })
 }
 
-/// `C = Phi_S[:, :k]^T M_S Pi Phi_T[:, :k]`, row-major `k x k`.
+/// `C = Phi_S[:, :k]^T M_S Pi Phi_T[:, :k]`, row-major `k x k` (a dense product, faer, sequential so that
+/// the result does not depend on the thread count).
 fn functional_map(source: &SpectralBasis, target: &SpectralBasis, map: &[usize], k: usize) -> Vec<f64> {
-    let mut c = vec![0.0; k * k];
-    for (i, &j) in map.iter().enumerate() {
-        let ms = &source.mass_rows[i * source.k..i * source.k + k];
-        let pt = target.row(j, k);
-        for (a, &w) in ms.iter().enumerate() {
-            for (cab, &p) in c[a * k..(a + 1) * k].iter_mut().zip(pt) {
-                *cab += w * p;
-            }
-        }
+    let mut gathered = Vec::with_capacity(map.len() * k);
+    for &j in map {
+        gathered.extend_from_slice(target.row(j, k));
     }
+    let a = MatRef::from_row_major_slice(&source.mass_rows, source.n, source.k).subcols(0, k);
+    let g = MatRef::from_row_major_slice(&gathered, map.len(), k);
+    let mut c = vec![0.0; k * k];
+    matmul(MatMut::from_row_major_slice_mut(&mut c, k, k), Accum::Replace, a.transpose(), g, 1.0, Par::Seq);
     c
 }
 
 /// `Phi_S[:, :k] C`, row-major `n_S x k`.
 fn embed(source: &SpectralBasis, c: &[f64], k: usize) -> Vec<f64> {
+    let phi = MatRef::from_row_major_slice(&source.rows, source.n, source.k).subcols(0, k);
+    let cm = MatRef::from_row_major_slice(c, k, k);
     let mut e = vec![0.0; source.n * k];
-    for i in 0..source.n {
-        let row = source.row(i, k);
-        let out = &mut e[i * k..(i + 1) * k];
-        for (a, &s) in row.iter().enumerate() {
-            for (o, &cab) in out.iter_mut().zip(&c[a * k..(a + 1) * k]) {
-                *o += s * cab;
-            }
-        }
-    }
+    matmul(MatMut::from_row_major_slice_mut(&mut e, source.n, k), Accum::Replace, phi, cm, 1.0, Par::Seq);
     e
 }
 
