@@ -24,32 +24,17 @@ use cubecorr::candidate_selection::{
     extremity_mismatch, farthest_point_samples, geodesic_distortion, pairwise_distances, signal_extremities, DISTORTION_SAMPLES,
     EXTREMITY_RADIUS,
 };
-use cubecorr::eval::{GroundTruth, HeatGeodesics, HeatOptions};
+use cubecorr::eval::{HeatGeodesics, HeatOptions};
 use cubecorr::evaluate::evaluate_forward_with;
 use cubecorr::math::Vec3;
-use cubecorr::mesh::io::{read_mesh_file, ReadOptions};
 use cubecorr::nearest_point::MeshLocator;
 use cubecorr::optical_flow::Registrar;
 use cubecorr::pipeline::{prepare, MatchOptions};
 use cubecorr::refine::{zoomout, Anchors, SpectralBasis, ZoomOutOptions};
 use cubecorr::{Progress, TriMesh};
 
-fn data(p: &str) -> String {
-    format!("{}/../shared/data/{p}", env!("CARGO_MANIFEST_DIR"))
-}
-
-fn load(name: &str) -> TriMesh {
-    let path = if name.contains('-') { data(&format!("sumner/{name}.obj")) } else { data(&format!("tosca5k/{name}.off")) };
-    read_mesh_file(std::path::Path::new(&path), &ReadOptions::default()).unwrap_or_else(|e| panic!("{path}: {e}")).mesh
-}
-
-fn truth(a: &str, b: &str) -> GroundTruth {
-    if a.contains('-') {
-        return GroundTruth::Identity;
-    }
-    let rd = |n: &str| std::fs::read_to_string(data(&format!("tosca5k/corres/{n}.vts"))).unwrap();
-    GroundTruth::from_vts(&rd(a), &rd(b)).unwrap()
-}
+mod common;
+use common::{load, truth};
 
 /// Mean curvature (unit-area shape, positive where convex), smoothed by one implicit diffusion step of time
 /// `t` (unit-area units).

@@ -9,41 +9,15 @@
 
 use std::time::Instant;
 
-use cubecorr::eval::{evaluate_point_map, evaluate_vertex_map, summarize, GroundTruth, HeatGeodesics, HeatOptions};
+use cubecorr::eval::{evaluate_point_map, evaluate_vertex_map, summarize, HeatGeodesics, HeatOptions};
 use cubecorr::hks::{HksOptions, HksSolver};
-use cubecorr::mesh::io::{read_mesh_file, ReadOptions};
 use cubecorr::operators::{lumped_mass, MassKind};
 use cubecorr::refine::{SpectralBasis, ZoomOutOptions};
 use cubecorr::pipeline::{match_prepared, prepare, MatchOptions};
 use cubecorr::{Progress, TriMesh};
 
-fn data(p: &str) -> String {
-    format!("{}/../shared/data/{p}", env!("CARGO_MANIFEST_DIR"))
-}
-
-fn load(name: &str) -> TriMesh {
-    if let Some(m) = cubecorr::mesh::generate::sample(name) {
-        return m;
-    }
-    // `creature-walk@200`: the generated creature at resolution 200, posed
-    if let Some((pose_name, res)) = name.split_once('@') {
-        use cubecorr::mesh::generate::{creature, pose, CreatureParams, Pose};
-        let params = CreatureParams::default();
-        let rest = creature(&params, res.parse().expect("resolution"));
-        let p = if pose_name.ends_with("sit") { Pose::sit() } else { Pose::walk() };
-        return pose(&rest, &params, &p);
-    }
-    let path = if name.contains('-') { data(&format!("sumner/{name}.obj")) } else { data(&format!("tosca5k/{name}.off")) };
-    read_mesh_file(std::path::Path::new(&path), &ReadOptions::default()).unwrap_or_else(|e| panic!("{path}: {e}")).mesh
-}
-
-fn truth(a: &str, b: &str) -> GroundTruth {
-    if a.contains('-') {
-        return GroundTruth::Identity;
-    }
-    let rd = |n: &str| std::fs::read_to_string(data(&format!("tosca5k/corres/{n}.vts"))).unwrap();
-    GroundTruth::from_vts(&rd(a), &rd(b)).unwrap()
-}
+mod common;
+use common::{load, truth};
 
 /// Row-major n x k basis.
 fn basis(mesh: &TriMesh, k: usize) -> (Vec<f64>, Vec<f64>, usize) {

@@ -891,27 +891,14 @@ pub async fn match_prepared_async(
         let mass = HksOptions::default().mass;
         let src_basis = SpectralBasis::new(&src.eigenpairs, &source.normalized_unit_area().0, mass);
         let tgt_basis = SpectralBasis::new(&tgt.eigenpairs, &target.normalized_unit_area().0, mass);
-        let half = |offset: f64| progress_scaled(progress, offset, 0.5);
-        let (first, second) = (half(0.0), half(0.5));
         let (src_sphere, tgt_sphere) = (&reg.src_positions[..], &reg.tgt_positions[..]);
-        let fwd = refine::zoomout(
-            &src_basis,
-            &tgt_basis,
-            &forward_vertices,
-            Some(Anchors { source: src_sphere, target: tgt_sphere }),
-            &options.zoomout,
-            &Progress::new(&first),
-            STAGE_REFINEMENT,
-        )?;
-        let bwd = refine::zoomout(
-            &tgt_basis,
-            &src_basis,
-            &backward_vertices,
-            Some(Anchors { source: tgt_sphere, target: src_sphere }),
-            &options.zoomout,
-            &Progress::new(&second),
-            STAGE_REFINEMENT,
-        )?;
+        // one direction, reported as half of the stage from `offset`
+        let refine_map = |from: &SpectralBasis, onto: &SpectralBasis, map: &[usize], anchors: Anchors, offset: f64| {
+            let half = progress_scaled(progress, offset, 0.5);
+            refine::zoomout(from, onto, map, Some(anchors), &options.zoomout, &Progress::new(&half), STAGE_REFINEMENT)
+        };
+        let fwd = refine_map(&src_basis, &tgt_basis, &forward_vertices, Anchors { source: src_sphere, target: tgt_sphere }, 0.0)?;
+        let bwd = refine_map(&tgt_basis, &src_basis, &backward_vertices, Anchors { source: tgt_sphere, target: src_sphere }, 0.5)?;
         refinement_changed = (fwd.changed, bwd.changed);
         forward = refine::vertex_points(&fwd.vertices, target);
         backward = refine::vertex_points(&bwd.vertices, source);

@@ -1,0 +1,38 @@
+//! Shared by the laboratories (`mod common;`): where the development data are and how pair names are read.
+//! Not an example itself (cargo only builds `examples/*.rs` and `examples/*/main.rs`).
+
+use cubecorr::eval::GroundTruth;
+use cubecorr::mesh::io::{read_mesh_file, ReadOptions};
+use cubecorr::TriMesh;
+
+/// A path under ../shared/data.
+pub fn data(p: &str) -> String {
+    format!("{}/../shared/data/{p}", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A mesh by name: a built-in sample (`creature-walk`), the generated creature at a resolution
+/// (`creature-walk@200`, `creature-sit@200`), a Sumner pose (`cat-01`) or a TOSCA-5k shape (`david0`).
+pub fn load(name: &str) -> TriMesh {
+    if let Some(m) = cubecorr::mesh::generate::sample(name) {
+        return m;
+    }
+    if let Some((pose_name, res)) = name.split_once('@') {
+        use cubecorr::mesh::generate::{creature, pose, CreatureParams, Pose};
+        let params = CreatureParams::default();
+        let rest = creature(&params, res.parse().expect("resolution"));
+        let p = if pose_name.ends_with("sit") { Pose::sit() } else { Pose::walk() };
+        return pose(&rest, &params, &p);
+    }
+    let path = if name.contains('-') { data(&format!("sumner/{name}.obj")) } else { data(&format!("tosca5k/{name}.off")) };
+    read_mesh_file(std::path::Path::new(&path), &ReadOptions::default()).unwrap_or_else(|e| panic!("{path}: {e}")).mesh
+}
+
+/// The ground truth of a pair: the identity for Sumner and generated names (same connectivity), the
+/// `.vts` files for TOSCA.
+pub fn truth(a: &str, b: &str) -> GroundTruth {
+    if a.contains('-') {
+        return GroundTruth::Identity;
+    }
+    let rd = |n: &str| std::fs::read_to_string(data(&format!("tosca5k/corres/{n}.vts"))).unwrap();
+    GroundTruth::from_vts(&rd(a), &rd(b)).unwrap()
+}
