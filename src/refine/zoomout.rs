@@ -117,7 +117,6 @@ impl SpectralBasis {
     fn row(&self, v: usize, k: usize) -> &[f64] {
         &self.rows[v * self.k..v * self.k + k]
     }
-
 }
 
 /// What [`zoomout`] returns: the refined vertex map and the last round's source embedding.
