@@ -4,7 +4,7 @@
 //! `david0:david1` TOSCA-5k, `creature-walk:creature-sit` the built-in samples, `creature-walk@200:creature-sit@200`
 //! the generated creature at resolution 200), `K` (largest basis size, default 100), `K0` (first, default 20),
 //! `STEP` (default 10), `W` (anchor weight, default 0), `BRUTE` (brute-force search without anchors instead of
-//! the library), `LUMPED` (lumped mass in the functional map), `NOEVAL` (timings only: no geodesic evaluation, for large meshes). Prints the NGE of the pipeline's maps without
+//! the library), `LUMPED` (lumped mass in the functional map), `NOEVAL` (timings only: no geodesic evaluation, for large meshes), `PASSES=2` (a second pass anchored where the first put each vertex). Prints the NGE of the pipeline's maps without
 //! the refinement and of the refined vertex map, and the time of the refinement.
 
 use std::time::Instant;
@@ -144,6 +144,13 @@ fn main() {
             let tz = Instant::now();
             let r = cubecorr::refine::zoomout(&bs, &bt, &result.forward_vertices, Some(cubecorr::refine::Anchors { source: &result.source_sphere, target: &result.target_sphere }), &zo, &Progress::none(), "zoomout").unwrap();
             println!("  zoomout alone {:.2} s", tz.elapsed().as_secs_f64());
+            // PASSES=2: a second pass from the refined map, anchored where the first pass put each vertex
+            let r = if std::env::var("PASSES").is_ok_and(|v| v == "2") {
+                let moved: Vec<cubecorr::math::Vec3> = r.vertices.iter().map(|&j| result.target_sphere[j]).collect();
+                cubecorr::refine::zoomout(&bs, &bt, &r.vertices, Some(cubecorr::refine::Anchors { source: &moved, target: &result.target_sphere }), &zo, &Progress::none(), "zoomout").unwrap()
+            } else {
+                r
+            };
             let pts = cubecorr::refine::vertex_points(&r.vertices, &mt);
             let point_nge = |p: &[cubecorr::nearest_point::SurfacePoint]| {
                 if noeval {
