@@ -250,10 +250,7 @@ impl MatchOptions {
         if !(self.landmark_distance.is_finite() && self.landmark_distance > 0.0) {
             return bad("landmark_distance", format!("must be positive, got {}", self.landmark_distance));
         }
-        let z = &self.zoomout;
-        if z.step == 0 || z.k_start == 0 || z.k_start > z.k_end || !(z.anchor_weight.is_finite() && z.anchor_weight >= 0.0) {
-            return bad("zoomout", format!("need 1 <= k_start <= k_end, step >= 1 and a finite anchor_weight >= 0, got {z:?}"));
-        }
+        self.zoomout.check()?;
         for row in &self.channel_weights {
             if row.len() != self.hks_times.len() || row.iter().any(|w| !(w.is_finite() && *w >= 0.0)) || row.iter().all(|w| *w == 0.0) {
                 return bad("channel_weights", "each row needs one non-negative weight per HKS time, not all zero".into());

@@ -69,31 +69,15 @@ impl<'a> KdTree<'a> {
             return id;
         }
         let (dim, points) = (self.dim, self.points);
-        let mut lo = vec![f64::INFINITY; dim];
-        let mut hi = vec![f64::NEG_INFINITY; dim];
         // the widest coordinate of an evenly strided sample (at most SPREAD_SAMPLE points) of the cell: the
         // choice only shapes the tree, the search stays exact
         let stride = ((end - start) / SPREAD_SAMPLE).max(1);
-        for &i in self.order[start..end].iter().step_by(stride) {
-            let p = &points[i as usize * dim..(i as usize + 1) * dim];
-            for d in 0..dim {
-                lo[d] = lo[d].min(p[d]);
-                hi[d] = hi[d].max(p[d]);
-            }
-        }
-        let mut axis = (0..dim).max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b]))).unwrap_or(0);
-        if !(hi[axis] > lo[axis]) && stride > 1 {
+        let (mut axis, mut width) = widest_axis(points, dim, self.order[start..end].iter().step_by(stride));
+        if !(width > 0.0) && stride > 1 {
             // the sample was flat: look at every point
-            for &i in &self.order[start..end] {
-                let p = &points[i as usize * dim..(i as usize + 1) * dim];
-                for d in 0..dim {
-                    lo[d] = lo[d].min(p[d]);
-                    hi[d] = hi[d].max(p[d]);
-                }
-            }
-            axis = (0..dim).max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b]))).unwrap_or(0);
+            (axis, width) = widest_axis(points, dim, self.order[start..end].iter());
         }
-        if !(hi[axis] > lo[axis]) {
+        if !(width > 0.0) {
             // all points equal (or non-finite): one leaf however large
             self.nodes.push(Node::Leaf { start: start as u32, end: end as u32 });
             return id;
@@ -113,7 +97,7 @@ impl<'a> KdTree<'a> {
         }
         if split == start {
             // the median is the minimum: put the points equal to it left instead (`<=`), which
-            // cannot be all of them since hi > lo
+            // cannot be all of them since the cell has a positive width on `axis`
             for j in start..end {
                 if key(&self.order[j]) <= value {
                     self.order.swap(split, j);
@@ -183,6 +167,22 @@ impl<'a> KdTree<'a> {
             }
         }
     }
+}
+
+/// The coordinate along which the points `indices` (rows of the row-major `n x dim` array) spread most,
+/// and that spread (max - min; not positive when they all agree or are not finite).
+fn widest_axis<'i>(points: &[f64], dim: usize, indices: impl Iterator<Item = &'i u32>) -> (usize, f64) {
+    let mut lo = vec![f64::INFINITY; dim];
+    let mut hi = vec![f64::NEG_INFINITY; dim];
+    for &i in indices {
+        let p = &points[i as usize * dim..(i as usize + 1) * dim];
+        for d in 0..dim {
+            lo[d] = lo[d].min(p[d]);
+            hi[d] = hi[d].max(p[d]);
+        }
+    }
+    let axis = (0..dim).max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b]))).unwrap_or(0);
+    (axis, hi[axis] - lo[axis])
 }
 
 /// `|a - b|^2`, stopping early (returning a value `> bound`) once the partial sum exceeds `bound`.

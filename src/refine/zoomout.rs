@@ -60,6 +60,23 @@ impl Default for ZoomOutOptions {
     }
 }
 
+impl ZoomOutOptions {
+    /// Checks the values: `1 <= k_start <= k_end`, `step >= 1`, `anchor_weight` finite and `>= 0`.
+    ///
+    /// # Errors
+    /// [`crate::Error::InvalidOption`] named `zoomout`, saying which rule failed.
+    pub fn check(&self) -> Result<()> {
+        let bad = |message: String| Err(crate::Error::InvalidOption { name: "zoomout", message });
+        if self.step == 0 || self.k_start == 0 || self.k_start > self.k_end {
+            return bad(format!("need 1 <= k_start <= k_end and step >= 1, got {self:?}"));
+        }
+        if !(self.anchor_weight.is_finite() && self.anchor_weight >= 0.0) {
+            return bad(format!("anchor_weight must be finite and >= 0, got {}", self.anchor_weight));
+        }
+        Ok(())
+    }
+}
+
 /// Positions that tie the refined map to the input map's geometry: `source[i]` and `target[j]` in one
 /// common 3-D frame (for the pipeline: the registered source and target spheres), so that a vertex is not
 /// sent far from where the input map put it (for example onto the mirror-symmetric limb, where the
@@ -158,12 +175,7 @@ pub fn zoomout(
     if let Some(&j) = map.iter().find(|&&j| j >= target.n) {
         return bad(format!("map points to target vertex {j} of {}", target.n));
     }
-    if opts.step == 0 || opts.k_start == 0 || opts.k_start > opts.k_end {
-        return bad(format!("need 1 <= k_start <= k_end and step >= 1, got {opts:?}"));
-    }
-    if !(opts.anchor_weight.is_finite() && opts.anchor_weight >= 0.0) {
-        return bad(format!("anchor_weight must be finite and >= 0, got {}", opts.anchor_weight));
-    }
+    opts.check()?;
     let anchors = match anchors {
         Some(a) if opts.anchor_weight > 0.0 => {
             if a.source.len() != source.n || a.target.len() != target.n {
