@@ -60,7 +60,7 @@
 
 use crate::progress::Progress;
 use crate::{Error, NumericalError, Result};
-use faer::linalg::matmul::matmul;
+use super::dense::{clear_upper_vector_state, dense_product};
 use faer::{Accum, MatMut, MatRef, Par};
 use nalgebra_sparse::{CooMatrix, CscMatrix};
 
@@ -285,19 +285,12 @@ fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
     }
 }
 
-/// Parallelism of the dense products (faer matmul): sequential everywhere, so that results do not depend
-/// on the thread count or the `parallel` feature (and two threads did not pay on a loaded 2-core machine:
-/// cat-01 k = 200 best of 3 0.56-0.77 s with rayon, 0.50-0.54 s sequential, load 5).
-fn gemm_par() -> Par {
-    Par::Seq
-}
-
 /// `c = V^T x` for the first `cols` columns of the column-major `n x *` basis `v`.
 fn basis_tmul(v: &[f64], n: usize, cols: usize, x: &[f64], c: &mut [f64]) {
     let vm = MatRef::from_column_major_slice(&v[..n * cols], n, cols);
     let xm = MatRef::from_column_major_slice(x, n, 1);
     let cm = MatMut::from_column_major_slice_mut(&mut c[..cols], cols, 1);
-    matmul(cm, Accum::Replace, vm.transpose(), xm, 1.0, gemm_par());
+    dense_product(cm, Accum::Replace, vm.transpose(), xm, 1.0);
 }
 
 /// `x -= V c` for the first `cols` columns of `v`.
@@ -305,7 +298,7 @@ fn basis_sub(v: &[f64], n: usize, cols: usize, c: &[f64], x: &mut [f64]) {
     let vm = MatRef::from_column_major_slice(&v[..n * cols], n, cols);
     let cm = MatRef::from_column_major_slice(&c[..cols], cols, 1);
     let xm = MatMut::from_column_major_slice_mut(x, n, 1);
-    matmul(xm, Accum::Add, vm, cm, -1.0, gemm_par());
+    dense_product(xm, Accum::Add, vm, cm, -1.0);
 }
 
 /// `y = A x` for a symmetric CSC matrix (full storage): column `c` of `A` is row `c`, so each output is a
@@ -582,6 +575,7 @@ fn projected_eigen(a: &[f64], n: usize) -> Result<(Vec<f64>, Vec<f64>)> {
         MemStack::new(&mut mem),
         Default::default(),
     );
+    clear_upper_vector_state();
     if res.is_err() {
         // The divide-and-conquer path did not converge (not observed): fall back to implicit QL.
         return symmetric_eigen(a, n);
@@ -899,13 +893,12 @@ fn thick_restart_run<O: ShiftInvertOperator + ?Sized>(
                 y[dst * size..(dst + 1) * size].copy_from_slice(&vecs[c * size..(c + 1) * size]);
             }
             let mut x = vec![0.0; n * nev];
-            matmul(
+            dense_product(
                 MatMut::from_column_major_slice_mut(&mut x, n, nev),
                 Accum::Replace,
                 MatRef::from_column_major_slice(&v[nlock * n..(nlock + size) * n], n, size),
                 MatRef::from_column_major_slice(&y, size, nev),
                 1.0,
-                gemm_par(),
             );
             stats.restarts += restarts;
             return Ok(RunOutput {
@@ -952,7 +945,7 @@ fn restart_basis(v: &mut [f64], n: usize, m: usize, y: &[f64], keep: usize) {
         {
             let lhs = MatRef::from_column_major_slice_with_stride(&v[r0..(m - 1) * n + r0 + rows], rows, m, n);
             let dst = MatMut::from_column_major_slice_mut(&mut tmp[..rows * keep], rows, keep);
-            matmul(dst, Accum::Replace, lhs, ym, 1.0, gemm_par());
+            dense_product(dst, Accum::Replace, lhs, ym, 1.0);
         }
         for c in 0..keep {
             v[c * n + r0..c * n + r0 + rows].copy_from_slice(&tmp[c * rows..(c + 1) * rows]);
@@ -1480,13 +1473,12 @@ fn block_run<O: ShiftInvertOperator + ?Sized>(
                 y[dst * m..(dst + 1) * m].copy_from_slice(&vecs[c * m..(c + 1) * m]);
             }
             let mut x = vec![0.0; n * nev];
-            matmul(
+            dense_product(
                 MatMut::from_column_major_slice_mut(&mut x, n, nev),
                 Accum::Replace,
                 MatRef::from_column_major_slice(&v[..m * n], n, m),
                 MatRef::from_column_major_slice(&y, m, nev),
                 1.0,
-                gemm_par(),
             );
             stats.restarts += restarts;
             return Ok(RunOutput {

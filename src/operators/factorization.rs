@@ -130,6 +130,7 @@ impl SparseCholesky {
             MemStack::new(&mut mem),
             Default::default(),
         );
+        super::dense::clear_upper_vector_state();
         match res {
             Ok(_) => Ok(()),
             Err(e) => {
@@ -171,6 +172,7 @@ impl SparseCholesky {
             par,
             MemStack::new(&mut mem),
         );
+        super::dense::clear_upper_vector_state();
     }
 }
 

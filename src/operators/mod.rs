@@ -3,10 +3,12 @@
 //! - [`cotan_stiffness`]: textbook cotangent FEM stiffness `S` (PSD, `S 1 = 0`; the base method's is `4 S`);
 //! - [`mass_matrix()`] / [`lumped_mass`]: consistent or lumped FEM mass `M`;
 //! - [`SparseCholesky`]: sparse `L L^T` with AMD ordering, symbolic once and numeric refactor;
-//! - [`FemPattern`]: the shared sparsity pattern, for re-assembly into a value array.
+//! - [`FemPattern`]: the shared sparsity pattern, for re-assembly into a value array;
+//! - [`dense::dense_product`]: faer's dense product, sequential, leaving the x86-64 vector state clean.
 //!
 //! Matrices are `nalgebra_sparse::CscMatrix<f64>` storing both triangles.
 pub mod cotan_laplacian;
+pub mod dense;
 pub mod eigen;
 pub mod factorization;
 pub mod intrinsic_delaunay;

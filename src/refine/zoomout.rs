@@ -28,8 +28,8 @@ use crate::progress::Progress;
 use crate::TriMesh;
 
 use super::kd_tree::KdTree;
-use faer::linalg::matmul::matmul;
-use faer::{Accum, MatMut, MatRef, Par};
+use crate::operators::dense::dense_product;
+use faer::{Accum, MatMut, MatRef};
 
 /// Parameters of [`zoomout`]. Basis sizes count eigenfunctions, the constant one included.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -251,7 +251,7 @@ fn functional_map(source: &SpectralBasis, target: &SpectralBasis, map: &[usize],
     let a = MatRef::from_row_major_slice(&source.mass_rows, source.n, source.k).subcols(0, k);
     let g = MatRef::from_row_major_slice(&gathered, map.len(), k);
     let mut c = vec![0.0; k * k];
-    matmul(MatMut::from_row_major_slice_mut(&mut c, k, k), Accum::Replace, a.transpose(), g, 1.0, Par::Seq);
+    dense_product(MatMut::from_row_major_slice_mut(&mut c, k, k), Accum::Replace, a.transpose(), g, 1.0);
     c
 }
 
@@ -260,7 +260,7 @@ fn embed(source: &SpectralBasis, c: &[f64], k: usize) -> Vec<f64> {
     let phi = MatRef::from_row_major_slice(&source.rows, source.n, source.k).subcols(0, k);
     let cm = MatRef::from_row_major_slice(c, k, k);
     let mut e = vec![0.0; source.n * k];
-    matmul(MatMut::from_row_major_slice_mut(&mut e, source.n, k), Accum::Replace, phi, cm, 1.0, Par::Seq);
+    dense_product(MatMut::from_row_major_slice_mut(&mut e, source.n, k), Accum::Replace, phi, cm, 1.0);
     e
 }
 
