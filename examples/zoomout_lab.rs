@@ -140,7 +140,7 @@ fn main() {
         } else {
             let bs = lib_basis(&ms, k1);
             let bt = lib_basis(&mt, k1);
-            let zo = ZoomOutOptions { k_start: k0, k_end: k1, step, anchor_weight: std::env::var("W").ok().and_then(|s| s.parse().ok()).unwrap_or(0.0) };
+            let zo = ZoomOutOptions { k_start: k0, k_end: k1, step, anchor_weight: std::env::var("W").ok().and_then(|s| s.parse().ok()).unwrap_or(0.0), ..ZoomOutOptions::default() };
             let tz = Instant::now();
             let r = cubecorr::refine::zoomout(&bs, &bt, &result.forward_vertices, Some(cubecorr::refine::Anchors { source: &result.source_sphere, target: &result.target_sphere }), &zo, &Progress::none(), "zoomout").unwrap();
             println!("  zoomout alone {:.2} s", tz.elapsed().as_secs_f64());

@@ -152,9 +152,9 @@ pub struct MatchOptions {
 pub enum Refinement {
     /// The maps of the registered spheres as they are (the base method).
     None,
-    /// Spectral upsampling of both vertex maps ([`crate::refine::zoomout()`]) in the HKS eigenbases (no second
-    /// eigensolve); each source vertex then maps to a target vertex (barycentric weight 1), and likewise
-    /// backwards. Measured in docs/registration.md section 9.
+    /// Spectral upsampling of both vertex maps together ([`crate::refine::zoomout_pair()`]) in the HKS
+    /// eigenbases (no second eigensolve); each source vertex then maps to a target vertex (barycentric weight
+    /// 1), and likewise backwards. Measured in docs/registration.md sections 9 and 10.
     #[default]
     Zoomout,
 }
@@ -888,14 +888,17 @@ pub async fn match_prepared_async(
         let mass = HksOptions::default().mass;
         let src_basis = SpectralBasis::new(&src.eigenpairs, &source.normalized_unit_area().0, mass);
         let tgt_basis = SpectralBasis::new(&tgt.eigenpairs, &target.normalized_unit_area().0, mass);
-        let (src_sphere, tgt_sphere) = (&reg.src_positions[..], &reg.tgt_positions[..]);
-        // one direction, reported as half of the stage from `offset`
-        let refine_map = |from: &SpectralBasis, onto: &SpectralBasis, map: &[usize], anchors: Anchors, offset: f64| {
-            let half = progress_scaled(progress, offset, 0.5);
-            refine::zoomout(from, onto, map, Some(anchors), &options.zoomout, &Progress::new(&half), STAGE_REFINEMENT)
-        };
-        let fwd = refine_map(&src_basis, &tgt_basis, &forward_vertices, Anchors { source: src_sphere, target: tgt_sphere }, 0.0)?;
-        let bwd = refine_map(&tgt_basis, &src_basis, &backward_vertices, Anchors { source: tgt_sphere, target: src_sphere }, 0.5)?;
+        let anchors = Anchors { source: &reg.src_positions, target: &reg.tgt_positions };
+        let (fwd, bwd) = refine::zoomout_pair(
+            &src_basis,
+            &tgt_basis,
+            &forward_vertices,
+            &backward_vertices,
+            Some(anchors),
+            &options.zoomout,
+            progress,
+            STAGE_REFINEMENT,
+        )?;
         refinement_changed = (fwd.changed, bwd.changed);
         forward = refine::vertex_points(&fwd.vertices, target);
         backward = refine::vertex_points(&bwd.vertices, source);

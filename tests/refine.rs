@@ -1,6 +1,6 @@
 //! The spectral refinement (`cubecorr::refine`, ZoomOut) on generated shapes: it repairs a perturbed
-//! identity map between two copies of a shape, it improves a registered pose pair, and it keeps the
-//! identity of identical inputs. Run: `cargo test --release --test refine -- --nocapture` (prints the
+//! identity map between two copies of a shape, a pair of maps refined together corrects one by the other,
+//! and it improves a registered pose pair. Run: `cargo test --release --test refine -- --nocapture` (prints the
 //! figures).
 
 use cubecorr::eval::GroundTruth;
@@ -8,7 +8,7 @@ use cubecorr::evaluate::evaluate_forward;
 use cubecorr::hks::{HksOptions, HksSolver};
 use cubecorr::mesh::generate::{creature, sample, CreatureParams};
 use cubecorr::pipeline::{run, MatchOptions, Refinement};
-use cubecorr::refine::{vertex_points, zoomout, SpectralBasis, ZoomOutOptions};
+use cubecorr::refine::{vertex_points, zoomout, zoomout_pair, SpectralBasis, ZoomOutOptions};
 use cubecorr::{Progress, TriMesh};
 
 fn basis(mesh: &TriMesh, k: usize) -> SpectralBasis {
@@ -44,25 +44,33 @@ fn mean_distance(mesh: &TriMesh, map: &[usize]) -> f64 {
     map.iter().enumerate().map(|(i, &j)| (mesh.positions[i] - mesh.positions[j]).length()).sum::<f64>() / map.len() as f64 / s
 }
 
-#[test]
-fn zoomout_repairs_a_perturbed_identity_map() {
-    let mesh = creature(&CreatureParams::default(), 40);
-    let b = basis(&mesh, 60);
-    // every vertex moved by a random walk of 3 steps along edges (seeded)
-    let adj = neighbours(&mesh);
-    let mut state = 0x2545f4914f6cdd1d_u64;
-    let perturbed: Vec<usize> = (0..mesh.vertex_count())
+/// The identity map of `mesh` with every vertex moved by a random walk of `steps` steps along edges
+/// (seeded).
+fn perturbed_identity(mesh: &TriMesh, steps: usize, seed: u64) -> Vec<usize> {
+    let adj = neighbours(mesh);
+    let mut state = seed;
+    (0..mesh.vertex_count())
         .map(|mut v| {
-            for _ in 0..3 {
+            for _ in 0..steps {
                 v = adj[v][(next(&mut state) % adj[v].len() as u64) as usize];
             }
             v
         })
-        .collect();
-    let opts = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 0.0 };
+        .collect()
+}
+
+fn exact_fraction(map: &[usize]) -> f64 {
+    map.iter().enumerate().filter(|(i, j)| i == *j).count() as f64 / map.len() as f64
+}
+
+#[test]
+fn zoomout_repairs_a_perturbed_identity_map() {
+    let mesh = creature(&CreatureParams::default(), 40);
+    let b = basis(&mesh, 60);
+    let perturbed = perturbed_identity(&mesh, 3, 0x2545f4914f6cdd1d);
+    let opts = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 0.0, ..ZoomOutOptions::default() };
     let refined = zoomout(&b, &b, &perturbed, None, &opts, &Progress::none(), "test").expect("zoomout");
-    let exact_before = perturbed.iter().enumerate().filter(|(i, j)| i == *j).count() as f64 / perturbed.len() as f64;
-    let exact = refined.vertices.iter().enumerate().filter(|(i, j)| i == *j).count() as f64 / perturbed.len() as f64;
+    let (exact_before, exact) = (exact_fraction(&perturbed), exact_fraction(&refined.vertices));
     let (before, after) = (mean_distance(&mesh, &perturbed), mean_distance(&mesh, &refined.vertices));
     println!(
         "{} vertices: identity on {:.1}% -> {:.1}% of them, mean distance {before:.4} -> {after:.5} sqrt(area)",
@@ -82,16 +90,49 @@ fn zoomout_repairs_a_perturbed_identity_map() {
 }
 
 #[test]
+fn zoomout_pair_shares_one_functional_map() {
+    // a badly perturbed forward map (6-step walks) with an exact backward map: refined together, the
+    // backward map's functional map (the identity) corrects the forward one; refined independently, the
+    // pair gives exactly what two single-map calls give
+    let mesh = creature(&CreatureParams::default(), 40);
+    let b = basis(&mesh, 60);
+    let forward = perturbed_identity(&mesh, 6, 0x9e3779b97f4a7c15);
+    let backward: Vec<usize> = (0..mesh.vertex_count()).collect();
+    let together = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 0.0, bidirectional: true };
+    let apart = ZoomOutOptions { bidirectional: false, ..together.clone() };
+    let p = Progress::none();
+    let (f_together, b_together) = zoomout_pair(&b, &b, &forward, &backward, None, &together, &p, "t").expect("pair");
+    let (f_apart, b_apart) = zoomout_pair(&b, &b, &forward, &backward, None, &apart, &p, "t").expect("pair");
+    let single = zoomout(&b, &b, &forward, None, &apart, &p, "t").expect("single");
+    let single_back = zoomout(&b, &b, &backward, None, &apart, &p, "t").expect("single");
+    assert_eq!(f_apart.vertices, single.vertices);
+    assert_eq!(b_apart.vertices, single_back.vertices);
+    let (e0, e_apart, e_together) = (exact_fraction(&forward), exact_fraction(&f_apart.vertices), exact_fraction(&f_together.vertices));
+    println!(
+        "forward identity on {:.1}% -> {:.1}% apart, {:.1}% together (backward {:.1}% together)",
+        100.0 * e0,
+        100.0 * e_apart,
+        100.0 * e_together,
+        100.0 * exact_fraction(&b_together.vertices)
+    );
+    assert!(e_together > e_apart + 0.02, "together {e_together} vs apart {e_apart}");
+    assert!(e_together > 0.9, "together {e_together}");
+}
+
+#[test]
 fn zoomout_rejects_bad_input() {
     let mesh = creature(&CreatureParams::default(), 24);
     let b = basis(&mesh, 20);
     let n = mesh.vertex_count();
-    let ok = ZoomOutOptions { k_start: 5, k_end: 20, step: 5, anchor_weight: 0.0 };
+    let ok = ZoomOutOptions { k_start: 5, k_end: 20, step: 5, anchor_weight: 0.0, ..ZoomOutOptions::default() };
     assert!(zoomout(&b, &b, &vec![0; n - 1], None, &ok, &Progress::none(), "t").is_err());
     assert!(zoomout(&b, &b, &vec![n; n], None, &ok, &Progress::none(), "t").is_err());
     for bad in [ZoomOutOptions { step: 0, ..ok.clone() }, ZoomOutOptions { k_start: 30, ..ok.clone() }, ZoomOutOptions { k_start: 0, ..ok }] {
         assert!(zoomout(&b, &b, &(0..n).collect::<Vec<_>>(), None, &bad, &Progress::none(), "t").is_err(), "{bad:?}");
     }
+    let id: Vec<usize> = (0..n).collect();
+    assert!(zoomout_pair(&b, &b, &id, &vec![0; n + 1], None, &ok, &Progress::none(), "t").is_err());
+    assert!(zoomout_pair(&b, &b, &vec![n; n], &id, None, &ok, &Progress::none(), "t").is_err());
 }
 
 #[test]
@@ -101,15 +142,18 @@ fn refinement_improves_the_sample_pair() {
     let (a, b) = (sample("creature-walk").expect("sample"), sample("creature-sit").expect("sample"));
     let base = MatchOptions { levels: vec![16, 32, 64], ..MatchOptions::default() };
     let mut means = Vec::new();
-    for refinement in [Refinement::None, Refinement::Zoomout] {
-        let r = run(&a, &b, &MatchOptions { refinement, ..base.clone() }, &Progress::none()).expect("run");
+    let independent = ZoomOutOptions { bidirectional: false, ..ZoomOutOptions::default() };
+    for (refinement, zoomout) in [(Refinement::None, ZoomOutOptions::default()), (Refinement::Zoomout, independent), (Refinement::Zoomout, ZoomOutOptions::default())] {
+        let r = run(&a, &b, &MatchOptions { refinement, zoomout: zoomout.clone(), ..base.clone() }, &Progress::none()).expect("run");
         let e = evaluate_forward(&b, &r.forward, &vec![false; a.vertex_count()], &GroundTruth::Identity, &Progress::none())
             .expect("evaluate");
-        println!("{refinement:?}: mean NGE {:.4} p95 {:.4} p99 {:.4}, changed {:?}", e.all.mean, e.all.p95, e.all.p99, r.report.refinement_changed);
+        println!("{refinement:?} (bidirectional {}): mean NGE {:.4} p95 {:.4} p99 {:.4}, changed {:?}", zoomout.bidirectional, e.all.mean, e.all.p95, e.all.p99, r.report.refinement_changed);
         means.push((e.all.mean, e.all.p99));
     }
-    // measured: mean 0.0133 -> 0.0061, p99 0.044 -> 0.032 (without the anchors p99 rose to 0.16: parts of
-    // a leg went to the mirror leg)
-    assert!(means[1].0 < 0.6 * means[0].0, "mean NGE (none, zoomout) {means:?}");
-    assert!(means[1].1 < means[0].1, "p99 NGE (none, zoomout) {means:?}");
+    // measured: mean 0.0133 -> 0.0061 (maps refined apart) / 0.0058 (together), p99 0.044 -> 0.032 / 0.031
+    // (without the anchors p99 rose to 0.16: parts of a leg went to the mirror leg)
+    for refined in &means[1..] {
+        assert!(refined.0 < 0.6 * means[0].0, "mean NGE (none, apart, together) {means:?}");
+        assert!(refined.1 < means[0].1, "p99 NGE (none, apart, together) {means:?}");
+    }
 }

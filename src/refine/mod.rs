@@ -1,9 +1,9 @@
 //! Refinement of a dense map after the registration (beyond the base method): spectral upsampling of the
-//! vertex map ([`zoomout()`], module [`mod@zoomout`]), with the exact high-dimensional nearest-neighbour search it needs
-//! ([`kd_tree`]).
+//! vertex maps ([`zoomout()`] for one map, [`zoomout_pair()`] for a forward and backward pair; module
+//! [`mod@zoomout`]), with the exact high-dimensional nearest-neighbour search they need ([`kd_tree`]).
 
 pub mod kd_tree;
 pub mod zoomout;
 
 pub use kd_tree::KdTree;
-pub use zoomout::{Anchors, vertex_points, zoomout, SpectralBasis, ZoomOutMap, ZoomOutOptions};
+pub use zoomout::{vertex_points, zoomout, zoomout_pair, Anchors, SpectralBasis, ZoomOutMap, ZoomOutOptions};

@@ -52,11 +52,18 @@ pub struct ZoomOutOptions {
     /// class, weight 5 / 10 / 20, mean over the 29 pairs that are not a wrong global match: 0.0197 / 0.0200
     /// / 0.0210 (no refinement: 0.0334).
     pub anchor_weight: f64,
+    /// For a pair of maps ([`zoomout_pair`]): refine both directions with one functional map per round,
+    /// the consensus `C = (C_ST + C_TS^T) / 2` of the forward map's `C_ST` and the backward map's `C_TS`
+    /// (for near-isometric unit-area shapes `C_TS` is close to the inverse, hence the transpose, of
+    /// `C_ST`). Where one map is many-to-one, the other still covers the region, so each corrects the
+    /// other. `false` refines the two maps independently (as two [`zoomout()`] calls). Default `true`.
+    /// Measured in docs/registration.md section 10.
+    pub bidirectional: bool,
 }
 
 impl Default for ZoomOutOptions {
     fn default() -> Self {
-        Self { k_start: 20, k_end: 100, step: 10, anchor_weight: 20.0 }
+        Self { k_start: 20, k_end: 100, step: 10, anchor_weight: 20.0, bidirectional: true }
     }
 }
 
@@ -168,77 +175,169 @@ pub fn zoomout(
     progress: &Progress,
     stage: &str,
 ) -> Result<ZoomOutMap> {
-    let bad = |message: String| Err(crate::Error::InvalidOption { name: "zoomout", message });
-    if map.len() != source.n {
-        return bad(format!("map has {} entries for {} source vertices", map.len(), source.n));
-    }
-    if let Some(&j) = map.iter().find(|&&j| j >= target.n) {
-        return bad(format!("map points to target vertex {j} of {}", target.n));
-    }
     opts.check()?;
-    let anchors = match anchors {
-        Some(a) if opts.anchor_weight > 0.0 => {
-            if a.source.len() != source.n || a.target.len() != target.n {
-                return bad(format!("anchors for {} / {} vertices, bases of {} / {}", a.source.len(), a.target.len(), source.n, target.n));
-            }
-            Some(a)
-        }
-        _ => None,
-    };
-    let extra = if anchors.is_some() { 3 } else { 0 };
+    check_map(map, source.n, target.n, "map")?;
+    let anchors = active_anchors(anchors, source.n, target.n, opts)?;
     let w = opts.anchor_weight;
-    let k_max = opts.k_end.min(source.k).min(target.k);
-    if k_max == 0 {
-        return bad("empty spectral basis".into());
-    }
-    let mut sizes = Vec::new();
-    let mut k = opts.k_start.min(k_max);
-    loop {
-        sizes.push(k);
-        if k >= k_max {
-            break;
-        }
-        k = (k + opts.step).min(k_max);
-    }
+    let sizes = basis_sizes(source, target, opts)?;
     let mut current = map.to_vec();
     let mut embedding = Vec::new();
     progress.report(stage, 0.0)?;
     for (round, &k) in sizes.iter().enumerate() {
         let c = functional_map(source, target, &current, k);
         embedding = embed(source, &c, k);
-        let d = k + extra;
-        let mut points = Vec::with_capacity(target.n * d);
-        // the anchor coordinates first: a far candidate is then rejected by the search's early exit after
-        // the first few coordinates
-        for v in 0..target.n {
-            if let Some(a) = anchors {
-                points.extend((w * a.target[v]).to_array());
-            }
-            points.extend_from_slice(target.row(v, k));
-        }
-        let tree = KdTree::new(&points, d);
-        let query = |i: usize, t: &mut usize| {
-            let mut q = Vec::with_capacity(d);
-            if let Some(a) = anchors {
-                q.extend((w * a.source[i]).to_array());
-            }
-            q.extend_from_slice(&embedding[i * k..(i + 1) * k]);
-            if let Some((j, _)) = tree.nearest(&q, Some(*t)) {
-                *t = j;
-            }
-        };
-        // each query is independent of the others: the same answer serially and in parallel
-        #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
-        {
-            use rayon::prelude::*;
-            current.par_iter_mut().enumerate().for_each(|(i, t)| query(i, t));
-        }
-        #[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
-        current.iter_mut().enumerate().for_each(|(i, t)| query(i, t));
+        nearest_rows(target, anchors.map(|a| (a.source, a.target)), w, &embedding, k, &mut current);
         progress.report(stage, (round + 1) as f64 / sizes.len() as f64)?;
     }
-    let changed = current.iter().zip(map).filter(|(a, b)| a != b).count() as f64 / map.len().max(1) as f64;
+    let changed = changed_fraction(&current, map);
     Ok(ZoomOutMap { vertices: current, k: *sizes.last().expect("at least one round"), embedding, changed })
+}
+
+/// Refines a pair of vertex maps, `forward` (for each source vertex a target vertex) and `backward` (for
+/// each target vertex a source vertex), by ZoomOut. With [`ZoomOutOptions::bidirectional`] (the default)
+/// every round uses one functional map for both directions, `C = (C_ST + C_TS^T) / 2`: the forward search
+/// looks for `Phi_S C` among the target rows, the backward search for `Phi_T C^T` among the source rows.
+/// Otherwise the two directions are refined independently, with the same results as two [`zoomout()`]
+/// calls. `anchors` are given source to target ([`Anchors::source`] on the source); the backward search
+/// uses them swapped.
+///
+/// Progress is reported as `(stage, round / rounds)`. Returns `(forward, backward)`.
+///
+/// # Errors
+/// As [`zoomout()`], for either map.
+#[allow(clippy::too_many_arguments)]
+pub fn zoomout_pair(
+    source: &SpectralBasis,
+    target: &SpectralBasis,
+    forward: &[usize],
+    backward: &[usize],
+    anchors: Option<Anchors>,
+    opts: &ZoomOutOptions,
+    progress: &Progress,
+    stage: &str,
+) -> Result<(ZoomOutMap, ZoomOutMap)> {
+    opts.check()?;
+    check_map(forward, source.n, target.n, "forward map")?;
+    check_map(backward, target.n, source.n, "backward map")?;
+    let anchors = active_anchors(anchors, source.n, target.n, opts)?;
+    let w = opts.anchor_weight;
+    let sizes = basis_sizes(source, target, opts)?;
+    let (mut fwd, mut bwd) = (forward.to_vec(), backward.to_vec());
+    let (mut fwd_embedding, mut bwd_embedding) = (Vec::new(), Vec::new());
+    progress.report(stage, 0.0)?;
+    for (round, &k) in sizes.iter().enumerate() {
+        let mut c_st = functional_map(source, target, &fwd, k);
+        let mut c_ts = functional_map(target, source, &bwd, k);
+        if opts.bidirectional {
+            for r in 0..k {
+                for q in 0..k {
+                    c_st[r * k + q] = 0.5 * (c_st[r * k + q] + c_ts[q * k + r]);
+                }
+            }
+            for r in 0..k {
+                for q in 0..k {
+                    c_ts[q * k + r] = c_st[r * k + q];
+                }
+            }
+        }
+        fwd_embedding = embed(source, &c_st, k);
+        bwd_embedding = embed(target, &c_ts, k);
+        nearest_rows(target, anchors.map(|a| (a.source, a.target)), w, &fwd_embedding, k, &mut fwd);
+        nearest_rows(source, anchors.map(|a| (a.target, a.source)), w, &bwd_embedding, k, &mut bwd);
+        progress.report(stage, (round + 1) as f64 / sizes.len() as f64)?;
+    }
+    let k = *sizes.last().expect("at least one round");
+    let (changed_fwd, changed_bwd) = (changed_fraction(&fwd, forward), changed_fraction(&bwd, backward));
+    Ok((
+        ZoomOutMap { vertices: fwd, k, embedding: fwd_embedding, changed: changed_fwd },
+        ZoomOutMap { vertices: bwd, k, embedding: bwd_embedding, changed: changed_bwd },
+    ))
+}
+
+/// Fails unless `map` has `from_n` entries, each below `onto_n`.
+fn check_map(map: &[usize], from_n: usize, onto_n: usize, what: &str) -> Result<()> {
+    let bad = |message: String| Err(crate::Error::InvalidOption { name: "zoomout", message });
+    if map.len() != from_n {
+        return bad(format!("{what} has {} entries for {from_n} vertices", map.len()));
+    }
+    if let Some(&j) = map.iter().find(|&&j| j >= onto_n) {
+        return bad(format!("{what} points to vertex {j} of {onto_n}"));
+    }
+    Ok(())
+}
+
+/// The anchors to use (`None` at weight 0), after checking their lengths (`n_s` source, `n_t` target).
+fn active_anchors<'a>(anchors: Option<Anchors<'a>>, n_s: usize, n_t: usize, opts: &ZoomOutOptions) -> Result<Option<Anchors<'a>>> {
+    match anchors {
+        Some(a) if opts.anchor_weight > 0.0 => {
+            if a.source.len() != n_s || a.target.len() != n_t {
+                return Err(crate::Error::InvalidOption {
+                    name: "zoomout",
+                    message: format!("anchors for {} / {} vertices, bases of {n_s} / {n_t}", a.source.len(), a.target.len()),
+                });
+            }
+            Ok(Some(a))
+        }
+        _ => Ok(None),
+    }
+}
+
+/// The basis size of every round: `k_start, k_start + step, ...`, up to `k_end` clamped to both bases.
+fn basis_sizes(source: &SpectralBasis, target: &SpectralBasis, opts: &ZoomOutOptions) -> Result<Vec<usize>> {
+    let k_max = opts.k_end.min(source.k).min(target.k);
+    if k_max == 0 {
+        return Err(crate::Error::InvalidOption { name: "zoomout", message: "empty spectral basis".into() });
+    }
+    let mut sizes = Vec::new();
+    let mut k = opts.k_start.min(k_max);
+    loop {
+        sizes.push(k);
+        if k >= k_max {
+            return Ok(sizes);
+        }
+        k = (k + opts.step).min(k_max);
+    }
+}
+
+/// Fraction of entries of `now` that differ from `before` (same length).
+fn changed_fraction(now: &[usize], before: &[usize]) -> f64 {
+    now.iter().zip(before).filter(|(a, b)| a != b).count() as f64 / before.len().max(1) as f64
+}
+
+/// For every row `i` of `embedding` (row-major, `k` columns), the row of `onto`'s first `k` spectral
+/// coordinates nearest to it, extended by the anchor positions `(from, onto)` times `w` when given; `current`
+/// holds the previous answer (a start for the search) and receives the new one.
+fn nearest_rows(onto: &SpectralBasis, anchors: Option<(&[crate::math::Vec3], &[crate::math::Vec3])>, w: f64, embedding: &[f64], k: usize, current: &mut [usize]) {
+    let extra = if anchors.is_some() { 3 } else { 0 };
+    let d = k + extra;
+    let mut points = Vec::with_capacity(onto.n * d);
+    // the anchor coordinates first: a far candidate is then rejected by the search's early exit after
+    // the first few coordinates
+    for v in 0..onto.n {
+        if let Some((_, a)) = anchors {
+            points.extend((w * a[v]).to_array());
+        }
+        points.extend_from_slice(onto.row(v, k));
+    }
+    let tree = KdTree::new(&points, d);
+    let query = |i: usize, t: &mut usize| {
+        let mut q = Vec::with_capacity(d);
+        if let Some((a, _)) = anchors {
+            q.extend((w * a[i]).to_array());
+        }
+        q.extend_from_slice(&embedding[i * k..(i + 1) * k]);
+        if let Some((j, _)) = tree.nearest(&q, Some(*t)) {
+            *t = j;
+        }
+    };
+    // each query is independent of the others: the same answer serially and in parallel
+    #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
+    {
+        use rayon::prelude::*;
+        current.par_iter_mut().enumerate().for_each(|(i, t)| query(i, t));
+    }
+    #[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
+    current.iter_mut().enumerate().for_each(|(i, t)| query(i, t));
 }
 
 /// `C = Phi_S[:, :k]^T M_S Pi Phi_T[:, :k]`, row-major `k x k` (a dense product, faer, sequential so that
