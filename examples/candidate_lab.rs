@@ -8,7 +8,9 @@
 //! `REALIGN` (also register again from the rigidly corrected rotation, as `MatchOptions::realign` does),
 //! `EXT_R` / `EXT_CHANNEL` (extremity radius in sqrt(area), channel index; defaults as the pipeline),
 //! `CURV_T` (smoothing time of the mean curvature, unit-area units, default 1e-3), `ZOOMOUT` (also the
-//! spectral residual of ZoomOut from the coarse map, without anchors and with weight 20: `zres0`, `zres20`).
+//! spectral residual of ZoomOut from the coarse map, without anchors and with weight 20: `zres0`, `zres20`),
+//! `ZDIST` (also the geodesic distortion `zdist` of the pipeline's refined maps from the coarse maps, and
+//! their NGE `znge`), `COARSE_ONLY` (stop each candidate after the coarse levels: no final scores).
 //!
 //! Criteria: `sym` = symmetric signal residual; `dist` = geodesic distortion: mean
 //! |d_S(a, b) - d_T(f(a), f(b))| over pairs of 64 farthest-point samples, each side normalised by the square
@@ -30,7 +32,7 @@ use cubecorr::math::Vec3;
 use cubecorr::nearest_point::MeshLocator;
 use cubecorr::optical_flow::Registrar;
 use cubecorr::pipeline::{prepare, MatchOptions};
-use cubecorr::refine::{zoomout, Anchors, SpectralBasis, ZoomOutOptions};
+use cubecorr::refine::{zoomout, zoomout_pair, Anchors, SpectralBasis, ZoomOutOptions};
 use cubecorr::{Progress, TriMesh};
 
 mod common;
@@ -94,6 +96,31 @@ fn spectral_fit(r: &Registrar, bs: &SpectralBasis, bt: &SpectralBasis, mt: &TriM
         .map(|i| (0..k).map(|d| (z.embedding[i * k + d] - bt.rows[z.vertices[i] * bt.k + d]).powi(2)).sum::<f64>())
         .sum::<f64>()
         / bs.n as f64
+}
+
+/// Geodesic distortion of the refined maps from the registrar's coarse maps: both nearest-vertex maps of the
+/// registered spheres refined together by the pipeline's ZoomOut (`zoomout_pair`, default options), then
+/// mean |d_S(a, b) - d_T(f(a), f(b))| over pairs of `samples` with `f` the refined forward vertex map (each
+/// side in units of sqrt(its area)). Returns (distortion, refined forward map).
+fn refined_distortion(r: &Registrar, bs: &SpectralBasis, bt: &SpectralBasis, ms: &TriMesh, mt: &TriMesh, ds: &[Vec<f64>], samples: &[usize], geo_t: &HeatGeodesics) -> (f64, Vec<usize>) {
+    let lt = MeshLocator::new(r.tgt_positions(), &mt.faces);
+    let ls = MeshLocator::new(r.src_positions(), &ms.faces);
+    let fv: Vec<usize> = r.src_positions().iter().map(|p| lt.nearest_vertex(*p)).collect();
+    let bv: Vec<usize> = r.tgt_positions().iter().map(|p| ls.nearest_vertex(*p)).collect();
+    let anchors = Anchors { source: r.src_positions(), target: r.tgt_positions() };
+    let (f, _) = zoomout_pair(bs, bt, &fv, &bv, Some(anchors), &ZoomOutOptions::default(), &Progress::none(), "zoomout").unwrap();
+    let images: Vec<usize> = samples.iter().map(|&a| f.vertices[a]).collect();
+    let dt = pairwise_distances(geo_t, &images, mt.area().sqrt()).unwrap();
+    let (mut sum, mut count) = (0.0, 0usize);
+    for i in 0..samples.len() {
+        for j in 0..samples.len() {
+            if i != j {
+                sum += (ds[i][j] - dt[i][j]).abs();
+                count += 1;
+            }
+        }
+    }
+    (sum / count.max(1) as f64, f.vertices)
 }
 
 fn main() {
@@ -187,6 +214,15 @@ fn main() {
             if std::env::var("ZOOMOUT").is_ok() {
                 let (f0, f20) = (spectral_fit(&r, &bs, &bt, &mt, 0.0), spectral_fit(&r, &bs, &bt, &mt, 20.0));
                 line += &format!(" zres0 {f0:.4} zres20 {f20:.4}");
+            }
+            if std::env::var("ZDIST").is_ok() {
+                let (zd, map) = refined_distortion(&r, &bs, &bt, &ms, &mt, &ds, &samples, &geo_t);
+                let e = cubecorr::eval::evaluate_vertex_map(&mt, &geo_t, &map, &gt, &Progress::none()).unwrap();
+                line += &format!(" zdist {zd:.4} znge {:.4}", cubecorr::eval::summarize(&e.errors).mean);
+            }
+            if std::env::var("COARSE_ONLY").is_ok() {
+                println!("{line}{realigned}");
+                continue;
             }
             r.run_all(&Progress::none()).unwrap();
             line += &format!(" | final sym {:.4} dist {:.4} curv {:.3} ext {:.4}", r.symmetric_residual(), distortion(&r), curv(&r), ext(&r));

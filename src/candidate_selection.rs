@@ -173,10 +173,71 @@ pub fn geodesic_distortion(
     target_scale: Real,
 ) -> Result<Real> {
     let images: Vec<usize> = samples.iter().map(|&s| nearest_vertex(target_sphere, source_sphere[s])).collect();
-    let dt = pairwise_distances(target, &images, target_scale)?;
+    distortion_of_images(source_distances, &images, target, target_scale)
+}
+
+/// [`geodesic_distortion`] of a vertex map: `f = map` (#V_s target vertex indices).
+///
+/// # Errors
+/// [`crate::Error::InvalidOption`] when a sample is beyond `map`; as [`pairwise_distances`] (a map entry out
+/// of range).
+pub fn vertex_map_distortion(source_distances: &[Vec<Real>], samples: &[usize], map: &[usize], target: &HeatGeodesics, target_scale: Real) -> Result<Real> {
+    let images: Option<Vec<usize>> = samples.iter().map(|&s| map.get(s).copied()).collect();
+    let images = images.ok_or_else(|| crate::Error::InvalidOption {
+        name: "map",
+        message: format!("a sample vertex beyond the map's {} entries", map.len()),
+    })?;
+    distortion_of_images(source_distances, &images, target, target_scale)
+}
+
+/// Everything the geodesic distortion of a pair's maps needs once per pair: [`DISTORTION_SAMPLES`]
+/// farthest-point samples of the source, their pairwise geodesic distances (heat method), and the target's
+/// heat-method solver.
+pub struct DistortionProbe {
+    samples: Vec<usize>,
+    source_distances: Vec<Vec<Real>>,
+    target: HeatGeodesics,
+    target_scale: Real,
+}
+
+impl DistortionProbe {
+    /// Prepares the probe of `source` -> `target` (two heat-method factorisations and
+    /// [`DISTORTION_SAMPLES`] solves on the source).
+    ///
+    /// # Errors
+    /// As [`HeatGeodesics::new`].
+    pub fn new(source: &TriMesh, target: &TriMesh) -> Result<Self> {
+        let heat = crate::eval::HeatOptions::default();
+        let source_heat = HeatGeodesics::new(source, &heat)?;
+        let samples = farthest_point_samples(source, DISTORTION_SAMPLES);
+        let source_distances = pairwise_distances(&source_heat, &samples, source.area().sqrt())?;
+        Ok(Self { samples, source_distances, target: HeatGeodesics::new(target, &heat)?, target_scale: target.area().sqrt() })
+    }
+
+    /// [`geodesic_distortion`] of registered spheres (#V_s, #V_t unit vectors).
+    ///
+    /// # Errors
+    /// As [`pairwise_distances`].
+    pub fn of_spheres(&self, source_sphere: &[Vec3], target_sphere: &[Vec3]) -> Result<Real> {
+        geodesic_distortion(&self.source_distances, &self.samples, source_sphere, &self.target, target_sphere, self.target_scale)
+    }
+
+    /// [`vertex_map_distortion`] of a vertex map (#V_s target vertex indices).
+    ///
+    /// # Errors
+    /// As [`pairwise_distances`] (an index out of range).
+    pub fn of_vertex_map(&self, map: &[usize]) -> Result<Real> {
+        vertex_map_distortion(&self.source_distances, &self.samples, map, &self.target, self.target_scale)
+    }
+}
+
+/// Mean over ordered pairs `i != j` of `|source_distances[i][j] - d_T(images[i], images[j]) / target_scale|`
+/// (`NaN` for fewer than two samples).
+fn distortion_of_images(source_distances: &[Vec<Real>], images: &[usize], target: &HeatGeodesics, target_scale: Real) -> Result<Real> {
+    let dt = pairwise_distances(target, images, target_scale)?;
     let (mut sum, mut count) = (0.0, 0usize);
-    for i in 0..samples.len() {
-        for j in 0..samples.len() {
+    for i in 0..images.len() {
+        for j in 0..images.len() {
             if i != j {
                 sum += (source_distances[i][j] - dt[i][j]).abs();
                 count += 1;

@@ -14,11 +14,7 @@ use std::task::{Context, Poll, Waker};
 use serde::{Deserialize, Serialize};
 
 use crate::align::{self, AlignOptions, RotationCandidate};
-use crate::candidate_selection::{
-    extremity_mismatch, farthest_point_samples, geodesic_distortion, pairwise_distances, signal_extremities, DISTORTION_SAMPLES,
-    EXTREMITY_RADIUS,
-};
-use crate::eval::{HeatGeodesics, HeatOptions};
+use crate::candidate_selection::{extremity_mismatch, signal_extremities, DistortionProbe, EXTREMITY_RADIUS};
 use crate::clock::StageTimer;
 use crate::hks::{HksOptions, HksSolver};
 use crate::landmarks::{geodesic_channels, matched_extremities};
@@ -306,6 +302,10 @@ pub struct CandidateReport {
     /// units of sqrt(area), smaller is better; `NaN` unless [`SelectionCriterion::DistortionExtremities`]
     /// chose among several candidates).
     pub geodesic_distortion: f64,
+    /// Geodesic distortion of the refined maps after the selection levels (units of sqrt(area), smaller is
+    /// better; `NaN` unless [`SelectionCriterion::ExtremitiesOrRefinedDistortion`] chose among several
+    /// candidates).
+    pub refined_distortion: f64,
     /// One-sided residual (source against target) where this candidate's registration stopped (smaller is
     /// better).
     pub residual: f64,
@@ -402,11 +402,18 @@ pub struct MatchResult {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum SelectionCriterion {
+    /// [`SelectionCriterion::Extremities`], unless the geodesic distortion of the refined maps is decisive:
+    /// when the second smallest is more than [`DECISIVE_DISTORTION_RATIO`] times the smallest, the candidate
+    /// with the smallest. The refined maps are the nearest-vertex maps of each candidate's registration after
+    /// the selection levels, refined by the pipeline's ZoomOut ([`MatchOptions::zoomout`], both directions
+    /// together), and their distortion is [`crate::candidate_selection::vertex_map_distortion`]. Default
+    /// (docs/registration.md section 11).
+    #[default]
+    ExtremitiesOrRefinedDistortion,
     /// The smallest extremity mismatch ([`crate::candidate_selection::extremity_mismatch`]: how far the mapped
     /// extremities of the finest HKS channel land from the other shape's, in units of sqrt(area)); candidates
-    /// within [`SELECTION_TIE`] of the best are decided by the residual. Default: on TOSCA humans the
-    /// residual alone picks the half turn front-to-back (docs/registration.md section 6).
-    #[default]
+    /// within [`SELECTION_TIE`] of the best are decided by the residual. On TOSCA humans the residual alone
+    /// picks the half turn front-to-back (docs/registration.md section 6).
     Extremities,
     /// The smallest symmetric signal residual (the base method's choice).
     Residual,
@@ -416,6 +423,13 @@ pub enum SelectionCriterion {
     /// distortion alone.
     DistortionExtremities,
 }
+
+/// Under [`SelectionCriterion::ExtremitiesOrRefinedDistortion`], the refined maps' geodesic distortion
+/// decides when the second smallest exceeds the smallest by this factor (dimensionless). 1.75, from 49 TOSCA
+/// multi-candidate pairs (docs/registration.md section 11): where the distortion pointed to the right
+/// candidate against the extremities the ratio was 2.07-2.83; the largest ratio pointing to a wrong
+/// candidate was 1.51.
+pub const DECISIVE_DISTORTION_RATIO: Real = 1.75;
 
 /// Extremity mismatches closer than this (units of sqrt(area)) count as a tie under
 /// [`SelectionCriterion::Extremities`], decided by the residual.
@@ -482,6 +496,11 @@ pub fn hks_channels_with(solver: &HksSolver, times: &[f64], kind: ChannelKind) -
 
 /// Progress stage name of the map refinement ([`Refinement::Zoomout`]).
 pub const STAGE_REFINEMENT: &str = "spectral refinement";
+
+/// Progress stage name of the geodesic distortion scores of the rotation candidates (only with several
+/// candidates under [`SelectionCriterion::ExtremitiesOrRefinedDistortion`] or
+/// [`SelectionCriterion::DistortionExtremities`]).
+pub const STAGE_SELECTION: &str = "candidate selection";
 
 /// A progress callback mapping a sub-task's fraction `f` to `offset + width * f` of `progress`.
 fn progress_scaled<'p>(progress: &'p Progress<'p>, offset: f64, width: f64) -> impl Fn(&str, f64) -> bool + 'p {
@@ -647,15 +666,32 @@ pub fn match_prepared_with(
 /// mismatch, ties (within [`SELECTION_TIE`]) decided by the residual, and the residual alone when no mismatch
 /// is finite; under [`SelectionCriterion::Residual`] the smallest residual; under
 /// [`SelectionCriterion::DistortionExtremities`] the smallest `distortion / best + mismatch / best` (the
-/// distortion alone without finite mismatches, the residual without finite distortions). `None` when there is
-/// no candidate.
-fn choose_candidate(residuals: &[f64], mismatches: &[f64], distortions: &[f64], criterion: SelectionCriterion) -> Option<usize> {
+/// distortion alone without finite mismatches, the residual without finite distortions); under
+/// [`SelectionCriterion::ExtremitiesOrRefinedDistortion`] the smallest finite refined distortion when the
+/// second smallest exceeds it [`DECISIVE_DISTORTION_RATIO`] times, otherwise as `Extremities`. `None` when
+/// there is no candidate.
+fn choose_candidate(
+    residuals: &[f64],
+    mismatches: &[f64],
+    distortions: &[f64],
+    refined_distortions: &[f64],
+    criterion: SelectionCriterion,
+) -> Option<usize> {
     let by_residual = |set: &mut dyn Iterator<Item = usize>| set.min_by(|&a, &b| residuals[a].total_cmp(&residuals[b]));
     let best = |v: &[f64]| v.iter().copied().filter(|m| m.is_finite()).fold(f64::INFINITY, f64::min);
     let best_mismatch = best(mismatches);
     let best_distortion = best(distortions);
+    if criterion == SelectionCriterion::ExtremitiesOrRefinedDistortion {
+        let mut finite: Vec<usize> = (0..refined_distortions.len()).filter(|&i| refined_distortions[i].is_finite()).collect();
+        finite.sort_by(|&a, &b| refined_distortions[a].total_cmp(&refined_distortions[b]));
+        if let [first, second, ..] = finite[..] {
+            if refined_distortions[second] > DECISIVE_DISTORTION_RATIO * refined_distortions[first] {
+                return Some(first);
+            }
+        }
+    }
     match criterion {
-        SelectionCriterion::Extremities if best_mismatch.is_finite() => {
+        SelectionCriterion::Extremities | SelectionCriterion::ExtremitiesOrRefinedDistortion if best_mismatch.is_finite() => {
             by_residual(&mut (0..residuals.len()).filter(|&i| mismatches[i] <= best_mismatch + SELECTION_TIE))
         }
         SelectionCriterion::DistortionExtremities if best_distortion.is_finite() && best_distortion > 0.0 => {
@@ -671,6 +707,33 @@ fn choose_candidate(residuals: &[f64], mismatches: &[f64], distortions: &[f64], 
         }
         _ => by_residual(&mut (0..residuals.len())),
     }
+}
+
+/// The spectral bases of the refinement: the HKS eigenpairs of both shapes on their unit-area copies.
+fn spectral_bases(src: &PreparedShape, tgt: &PreparedShape) -> (SpectralBasis, SpectralBasis) {
+    let mass = HksOptions::default().mass;
+    (
+        SpectralBasis::new(&src.eigenpairs, &src.mesh.normalized_unit_area().0, mass),
+        SpectralBasis::new(&tgt.eigenpairs, &tgt.mesh.normalized_unit_area().0, mass),
+    )
+}
+
+/// The forward vertex map of registered spheres (#V_s, #V_t unit vectors) refined as the pipeline refines
+/// its maps: both nearest-vertex maps, [`refine::zoomout_pair`] with `zoomout`, anchored on the spheres.
+fn refined_vertex_map(
+    src_sphere: &[Vec3],
+    source: &TriMesh,
+    tgt_sphere: &[Vec3],
+    target: &TriMesh,
+    src_basis: &SpectralBasis,
+    tgt_basis: &SpectralBasis,
+    zoomout: &ZoomOutOptions,
+) -> Result<Vec<usize>> {
+    let (_, forward) = nearest_maps(src_sphere, &MeshLocator::try_new(tgt_sphere, &target.faces)?);
+    let (_, backward) = nearest_maps(tgt_sphere, &MeshLocator::try_new(src_sphere, &source.faces)?);
+    let anchors = Anchors { source: src_sphere, target: tgt_sphere };
+    let (refined, _) = refine::zoomout_pair(src_basis, tgt_basis, &forward, &backward, Some(anchors), zoomout, &Progress::none(), STAGE_REFINEMENT)?;
+    Ok(refined.vertices)
 }
 
 /// Polls `fut` once with a no-op waker: the synchronous driver of the one (async) pipeline. Every future of
@@ -781,19 +844,26 @@ pub async fn match_prepared_async(
         }
         _ => vec![f64::NAN; regs.len()],
     };
-    let distortions: Vec<f64> = if regs.len() > 1 && options.selection == SelectionCriterion::DistortionExtremities {
-        let heat = HeatOptions::default();
-        let (src_heat, tgt_heat) = (HeatGeodesics::new(source, &heat)?, HeatGeodesics::new(target, &heat)?);
-        let samples = farthest_point_samples(source, DISTORTION_SAMPLES);
-        let src_distances = pairwise_distances(&src_heat, &samples, source.area().sqrt())?;
-        let tgt_scale = target.area().sqrt();
-        regs.iter()
-            .map(|r| geodesic_distortion(&src_distances, &samples, r.src_positions(), &tgt_heat, r.tgt_positions(), tgt_scale))
-            .collect::<Result<_>>()?
-    } else {
-        vec![f64::NAN; regs.len()]
-    };
-    let chosen = choose_candidate(&scores, &mismatches, &distortions, options.selection)
+    let wants_distortion =
+        matches!(options.selection, SelectionCriterion::DistortionExtremities | SelectionCriterion::ExtremitiesOrRefinedDistortion);
+    let probe = if regs.len() > 1 && wants_distortion { Some(DistortionProbe::new(source, target)?) } else { None };
+    let mut bases: Option<(SpectralBasis, SpectralBasis)> = None;
+    let mut distortions = vec![f64::NAN; regs.len()];
+    let mut refined_distortions = vec![f64::NAN; regs.len()];
+    if let Some(probe) = &probe {
+        progress.report(STAGE_SELECTION, 0.0)?;
+        for (ci, r) in regs.iter().enumerate() {
+            if options.selection == SelectionCriterion::DistortionExtremities {
+                distortions[ci] = probe.of_spheres(r.src_positions(), r.tgt_positions())?;
+            } else {
+                let (sb, tb) = bases.get_or_insert_with(|| spectral_bases(src, tgt));
+                let map = refined_vertex_map(r.src_positions(), source, r.tgt_positions(), target, sb, tb, &options.zoomout)?;
+                refined_distortions[ci] = probe.of_vertex_map(&map)?;
+            }
+            progress.report(STAGE_SELECTION, (ci + 1) as f64 / regs.len() as f64)?;
+        }
+    }
+    let chosen = choose_candidate(&scores, &mismatches, &distortions, &refined_distortions, options.selection)
         .ok_or_else(|| Error::InvalidOption { name: "max_candidates", message: "no rotation candidate".into() })?;
     let mut best = regs.swap_remove(chosen);
     let mut rotation = candidates[chosen].rotation;
@@ -863,6 +933,7 @@ pub async fn match_prepared_async(
             selection_score: scores[ci],
             extremity_mismatch: mismatches[ci],
             geodesic_distortion: distortions[ci],
+            refined_distortion: refined_distortions[ci],
             residual,
             inverted,
             finished,
@@ -885,9 +956,7 @@ pub async fn match_prepared_async(
     timer.mark("maps");
     let mut refinement_changed = (0.0, 0.0);
     if options.refinement == Refinement::Zoomout {
-        let mass = HksOptions::default().mass;
-        let src_basis = SpectralBasis::new(&src.eigenpairs, &source.normalized_unit_area().0, mass);
-        let tgt_basis = SpectralBasis::new(&tgt.eigenpairs, &target.normalized_unit_area().0, mass);
+        let (src_basis, tgt_basis) = bases.take().unwrap_or_else(|| spectral_bases(src, tgt));
         let anchors = Anchors { source: &reg.src_positions, target: &reg.tgt_positions };
         let (fwd, bwd) = refine::zoomout_pair(
             &src_basis,
@@ -1176,24 +1245,37 @@ mod tests {
 
     #[test]
     fn candidate_choice_rules() {
+        const NAN3: [f64; 3] = [f64::NAN; 3];
         let residuals = [0.20, 0.25, 0.22];
         // the residual alone
-        assert_eq!(choose_candidate(&residuals, &[0.10, 0.05, 0.2], &[f64::NAN; 3], SelectionCriterion::Residual), Some(0));
+        assert_eq!(choose_candidate(&residuals, &[0.10, 0.05, 0.2], &NAN3, &NAN3, SelectionCriterion::Residual), Some(0));
         // the smallest mismatch wins over a smaller residual
-        assert_eq!(choose_candidate(&residuals, &[0.10, 0.05, 0.2], &[f64::NAN; 3], SelectionCriterion::Extremities), Some(1));
+        assert_eq!(choose_candidate(&residuals, &[0.10, 0.05, 0.2], &NAN3, &NAN3, SelectionCriterion::Extremities), Some(1));
         // mismatches within the tie margin: the residual decides among them (not among the rest)
-        assert_eq!(choose_candidate(&residuals, &[0.052, 0.05, 0.2], &[f64::NAN; 3], SelectionCriterion::Extremities), Some(0));
-        assert_eq!(choose_candidate(&residuals, &[0.2, 0.05, 0.052], &[f64::NAN; 3], SelectionCriterion::Extremities), Some(2));
+        assert_eq!(choose_candidate(&residuals, &[0.052, 0.05, 0.2], &NAN3, &NAN3, SelectionCriterion::Extremities), Some(0));
+        assert_eq!(choose_candidate(&residuals, &[0.2, 0.05, 0.052], &NAN3, &NAN3, SelectionCriterion::Extremities), Some(2));
         // no finite mismatch: the residual; NaN entries never win
-        assert_eq!(choose_candidate(&residuals, &[f64::NAN; 3], &[f64::NAN; 3], SelectionCriterion::Extremities), Some(0));
-        assert_eq!(choose_candidate(&residuals, &[f64::NAN, 0.3, f64::NAN], &[f64::NAN; 3], SelectionCriterion::Extremities), Some(1));
-        assert_eq!(choose_candidate(&[], &[], &[], SelectionCriterion::Extremities), None);
+        assert_eq!(choose_candidate(&residuals, &NAN3, &NAN3, &NAN3, SelectionCriterion::Extremities), Some(0));
+        assert_eq!(choose_candidate(&residuals, &[f64::NAN, 0.3, f64::NAN], &NAN3, &NAN3, SelectionCriterion::Extremities), Some(1));
+        assert_eq!(choose_candidate(&[], &[], &[], &[], SelectionCriterion::Extremities), None);
         // distortion + mismatch, each relative to its best: 1.0 + 2.0, 2.0 + 1.0, 1.2 + 1.2 -> candidate 2
         let d = [0.05, 0.10, 0.06];
         let m = [0.10, 0.05, 0.06];
-        assert_eq!(choose_candidate(&residuals, &m, &d, SelectionCriterion::DistortionExtremities), Some(2));
+        assert_eq!(choose_candidate(&residuals, &m, &d, &NAN3, SelectionCriterion::DistortionExtremities), Some(2));
         // no finite mismatch: the distortion alone; no finite distortion: the residual
-        assert_eq!(choose_candidate(&residuals, &[f64::NAN; 3], &d, SelectionCriterion::DistortionExtremities), Some(0));
-        assert_eq!(choose_candidate(&residuals, &m, &[f64::NAN; 3], SelectionCriterion::DistortionExtremities), Some(0));
+        assert_eq!(choose_candidate(&residuals, &NAN3, &d, &NAN3, SelectionCriterion::DistortionExtremities), Some(0));
+        assert_eq!(choose_candidate(&residuals, &m, &NAN3, &NAN3, SelectionCriterion::DistortionExtremities), Some(0));
+        // refined distortion: decisive (second smallest > 1.75 x smallest) overrides the extremities ...
+        let ext = SelectionCriterion::ExtremitiesOrRefinedDistortion;
+        let m = [0.10, 0.05, 0.2];
+        assert_eq!(choose_candidate(&residuals, &m, &NAN3, &[0.03, 0.12, 0.06], ext), Some(0));
+        // ... not decisive (0.05 vs 0.08): the extremities decide, as under Extremities
+        assert_eq!(choose_candidate(&residuals, &m, &NAN3, &[0.05, 0.12, 0.08], ext), Some(1));
+        // fewer than two finite distortions: the extremities
+        assert_eq!(choose_candidate(&residuals, &m, &NAN3, &[0.01, f64::NAN, f64::NAN], ext), Some(1));
+        assert_eq!(choose_candidate(&residuals, &m, &NAN3, &NAN3, ext), Some(1));
+        // a NaN never counts as the smallest or second smallest
+        assert_eq!(choose_candidate(&residuals, &m, &NAN3, &[f64::NAN, 0.15, 0.1], ext), Some(1));
+        assert_eq!(choose_candidate(&residuals, &m, &NAN3, &[f64::NAN, 0.3, 0.1], ext), Some(2));
     }
 }

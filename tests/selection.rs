@@ -2,7 +2,9 @@
 //! ../shared/data; skipped with a message when absent). On these pairs the alignment returns the right
 //! rotation and a half turn about the body axis; choosing by signal residual alone kept the half turn
 //! (mean NGE 0.36 and 0.38), the default extremity criterion keeps the right one (measured 0.081 and 0.071;
-//! docs/registration.md section 6). Run: `cargo test --test selection -- --nocapture`.
+//! docs/registration.md section 6). On horse14 -> horse7 the extremities point to the wrong candidate
+//! (mean NGE 0.655) and the geodesic distortion of the refined maps overrides them (section 11). Run:
+//! `cargo test --test selection -- --nocapture`.
 
 use std::path::PathBuf;
 
@@ -25,24 +27,30 @@ fn load(name: &str) -> Option<TriMesh> {
     Some(read_mesh_file(&p, &ReadOptions::default()).expect("read").mesh)
 }
 
-fn check_pair(a: &str, b: &str) {
-    let (Some(src), Some(tgt)) = (load(a), load(b)) else { return };
+/// Matches `a -> b` with the defaults; returns the report and the mean NGE (`None` without the data).
+fn match_pair(a: &str, b: &str) -> Option<(cubecorr::pipeline::MatchReport, f64)> {
+    let (Some(src), Some(tgt)) = (load(a), load(b)) else { return None };
     let rd = |n: &str| std::fs::read_to_string(tosca(&format!("corres/{n}.vts"))).expect("vts");
     let truth = GroundTruth::from_vts(&rd(a), &rd(b)).expect("ground truth");
     let r = run(&src, &tgt, &MatchOptions::default(), &Progress::none()).expect("match");
     let border = vec![false; r.forward.len()];
     let e = evaluate_forward(&tgt, &r.forward, &border, &truth, &Progress::none()).expect("evaluate");
-    let rep = &r.report;
+    Some((r.report, e.all.mean))
+}
+
+fn check_pair(a: &str, b: &str) {
+    let Some((report, mean)) = match_pair(a, b) else { return };
+    let rep = &report;
     println!(
         "{a} -> {b}: {} candidates (angle, residual, extremity mismatch) {:?}, kept {}; mean NGE {:.4}",
         rep.candidates.len(),
         rep.candidates.iter().map(|c| (c.angle_degrees.round(), c.selection_score, c.extremity_mismatch)).collect::<Vec<_>>(),
         rep.chosen,
-        e.all.mean
+        mean
     );
     assert!(rep.candidates.len() >= 2, "the pair no longer exercises the selection: {} candidate", rep.candidates.len());
     // the half turn gives 0.36-0.38; the right candidate 0.07-0.09
-    assert!(e.all.mean < 0.15, "{a} -> {b}: mean NGE {} (the half-turn candidate was kept?)", e.all.mean);
+    assert!(mean < 0.15, "{a} -> {b}: mean NGE {mean} (the half-turn candidate was kept?)");
 }
 
 #[test]
@@ -53,4 +61,24 @@ fn david0_to_david1_keeps_the_right_candidate() {
 #[test]
 fn michael13_to_michael18_keeps_the_right_candidate() {
     check_pair("michael13", "michael18");
+}
+
+#[test]
+fn horse14_to_horse7_is_decided_by_the_refined_distortion() {
+    let Some((rep, mean)) = match_pair("horse14", "horse7") else { return };
+    let by = |f: fn(&cubecorr::pipeline::CandidateReport) -> f64| {
+        (0..rep.candidates.len()).min_by(|&a, &b| f(&rep.candidates[a]).total_cmp(&f(&rep.candidates[b]))).expect("candidates")
+    };
+    let (by_extremities, by_distortion) = (by(|c| c.extremity_mismatch), by(|c| c.refined_distortion));
+    println!(
+        "horse14 -> horse7: (extremity mismatch, refined distortion) {:?}, kept {}; mean NGE {mean:.4}",
+        rep.candidates.iter().map(|c| (c.extremity_mismatch, c.refined_distortion)).collect::<Vec<_>>(),
+        rep.chosen
+    );
+    // measured: mismatches 0.098 / 0.082, refined distortions 0.056 / 0.116; kept 0, mean NGE 0.034 (the other
+    // candidate gives 0.655)
+    assert!(rep.candidates.len() >= 2, "the pair no longer exercises the selection");
+    assert_ne!(by_extremities, by_distortion, "the extremities and the distortion agree: the pair no longer exercises the override");
+    assert_eq!(rep.chosen, by_distortion);
+    assert!(mean < 0.1, "horse14 -> horse7: mean NGE {mean}");
 }
