@@ -23,7 +23,8 @@ use std::time::Instant;
 
 use cubecorr::align::{rotation_candidates_multi, AlignOptions};
 use cubecorr::candidate_selection::{
-    extremity_mismatch, farthest_point_samples, geodesic_distortion, pairwise_distances, signal_extremities, DISTORTION_SAMPLES,
+    extremity_mismatch, farthest_point_samples, geodesic_distortion, pairwise_distances, signal_extremities, vertex_map_distortion,
+    DISTORTION_SAMPLES,
     EXTREMITY_RADIUS,
 };
 use cubecorr::eval::{HeatGeodesics, HeatOptions};
@@ -109,18 +110,7 @@ fn refined_distortion(r: &Registrar, bs: &SpectralBasis, bt: &SpectralBasis, ms:
     let bv: Vec<usize> = r.tgt_positions().iter().map(|p| ls.nearest_vertex(*p)).collect();
     let anchors = Anchors { source: r.src_positions(), target: r.tgt_positions() };
     let (f, _) = zoomout_pair(bs, bt, &fv, &bv, Some(anchors), &ZoomOutOptions::default(), &Progress::none(), "zoomout").unwrap();
-    let images: Vec<usize> = samples.iter().map(|&a| f.vertices[a]).collect();
-    let dt = pairwise_distances(geo_t, &images, mt.area().sqrt()).unwrap();
-    let (mut sum, mut count) = (0.0, 0usize);
-    for i in 0..samples.len() {
-        for j in 0..samples.len() {
-            if i != j {
-                sum += (ds[i][j] - dt[i][j]).abs();
-                count += 1;
-            }
-        }
-    }
-    (sum / count.max(1) as f64, f.vertices)
+    (vertex_map_distortion(ds, samples, &f.vertices, geo_t, mt.area().sqrt()).unwrap(), f.vertices)
 }
 
 fn main() {

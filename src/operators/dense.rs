@@ -47,19 +47,24 @@ unsafe fn zero_upper() {
 mod tests {
     use super::*;
 
+    /// `c <- accum(c) + alpha a b` for column-major `a` (`m x k`), `b` (`k x n`), `c` (`m x n`).
+    fn product(c: &mut [f64], accum: Accum, a: &[f64], b: &[f64], (m, k, n): (usize, usize, usize), alpha: f64) {
+        dense_product(
+            MatMut::from_column_major_slice_mut(c, m, n),
+            accum,
+            MatRef::from_column_major_slice(a, m, k),
+            MatRef::from_column_major_slice(b, k, n),
+            alpha,
+        );
+    }
+
     #[test]
     fn product_matches_the_definition() {
         let (m, k, n) = (7, 5, 3);
         let a: Vec<f64> = (0..m * k).map(|i| (i as f64 * 0.37).sin()).collect();
         let b: Vec<f64> = (0..k * n).map(|i| (i as f64 * 0.91).cos()).collect();
         let mut c = vec![1.0; m * n];
-        dense_product(
-            MatMut::from_column_major_slice_mut(&mut c, m, n),
-            Accum::Add,
-            MatRef::from_column_major_slice(&a, m, k),
-            MatRef::from_column_major_slice(&b, k, n),
-            2.0,
-        );
+        product(&mut c, Accum::Add, &a, &b, (m, k, n), 2.0);
         for i in 0..m {
             for j in 0..n {
                 let want = 1.0 + 2.0 * (0..k).map(|l| a[l * m + i] * b[j * k + l]).sum::<f64>();
@@ -102,13 +107,7 @@ mod tests {
         let a: Vec<f64> = (0..m * k).map(|i| ((i * 7) % 11) as f64).collect();
         let b: Vec<f64> = (0..k * n).map(|i| ((i * 3) % 5) as f64).collect();
         let mut c = vec![0.0; m * n];
-        dense_product(
-            MatMut::from_column_major_slice_mut(&mut c, m, n),
-            Accum::Replace,
-            MatRef::from_column_major_slice(&a, m, k),
-            MatRef::from_column_major_slice(&b, k, n),
-            1.0,
-        );
+        product(&mut c, Accum::Replace, &a, &b, (m, k, n), 1.0);
         assert_eq!(upper_state_in_use(), Some(false), "the upper halves of the vector registers are still in use");
         assert!(c.iter().sum::<f64>() > 0.0);
     }
