@@ -150,8 +150,8 @@ fn refinement_improves_the_sample_pair() {
         println!("{refinement:?} (bidirectional {}): mean NGE {:.4} p95 {:.4} p99 {:.4}, changed {:?}", zoomout.bidirectional, e.all.mean, e.all.p95, e.all.p99, r.report.refinement_changed);
         means.push((e.all.mean, e.all.p99));
     }
-    // measured: mean 0.0133 -> 0.0061 (maps refined apart) / 0.0058 (together), p99 0.044 -> 0.032 / 0.031
-    // (without the anchors p99 rose to 0.16: parts of a leg went to the mirror leg)
+    // measured (anchor weight 5): mean 0.0133 -> 0.0043 (maps refined apart) / 0.0030 (together), p99 0.044 ->
+    // 0.040 / 0.024 (without the anchors p99 rose to 0.16: parts of a leg went to the mirror leg)
     for refined in &means[1..] {
         assert!(refined.0 < 0.6 * means[0].0, "mean NGE (none, apart, together) {means:?}");
         assert!(refined.1 < means[0].1, "p99 NGE (none, apart, together) {means:?}");

@@ -45,12 +45,13 @@ pub struct ZoomOutOptions {
     /// Weight `w` of the anchor term (see [`Anchors`]): the search minimises
     /// `|Phi_S[i] C - Phi_T[j]|^2 + w^2 |a_S[i] - a_T[j]|^2`, with `Phi` the eigenfunctions of the unit-area
     /// shapes (`M`-orthonormal, so of order 1) and `a` the anchor positions (for the pipeline: the
-    /// registered spheres, unit radius; chord lengths). 0 = plain ZoomOut. Default 20. Measured (mean NGE,
-    /// docs/registration.md section 9): without anchors parts of a leg of the built-in sample pair went to
-    /// the mirror leg (p99 0.043 -> 0.16); first 10 + 10 Sumner pairs, weight 10 / 20 / 40: cat 0.0292 /
-    /// 0.0261 / 0.0257, lion 0.0244 / 0.0229 / 0.0233 (no refinement: 0.0305, 0.0298); 4 TOSCA pairs per
-    /// class, weight 5 / 10 / 20, mean over the 29 pairs that are not a wrong global match: 0.0197 / 0.0200
-    /// / 0.0210 (no refinement: 0.0334).
+    /// registered spheres, unit radius; chord lengths). 0 = plain ZoomOut. Default 5. Measured (mean NGE,
+    /// docs/registration.md sections 9 and 10): without anchors parts of a leg of the built-in sample pair
+    /// went to the mirror leg (p99 0.043 -> 0.16). With the maps refined apart, 20 was best for Sumner (first
+    /// 10 + 10 pairs, weight 10 / 20 / 40: cat 0.0292 / 0.0261 / 0.0257, lion 0.0244 / 0.0229 / 0.0233). With
+    /// the maps refined together ([`ZoomOutOptions::bidirectional`]), weight 20 / 10 / 5: Sumner 20 pairs
+    /// 0.0212 / 0.0209 / 0.0212 (border 0.0270 / 0.0256 / 0.0249), TOSCA 29 pairs (4 per class, no wrong
+    /// global match) 0.0180 / 0.0160 / 0.0150, sample pair 0.0056 / 0.0043 / 0.0030.
     pub anchor_weight: f64,
     /// For a pair of maps ([`zoomout_pair`]): refine both directions with one functional map per round,
     /// the consensus `C = (C_ST + C_TS^T) / 2` of the forward map's `C_ST` and the backward map's `C_TS`
@@ -63,7 +64,7 @@ pub struct ZoomOutOptions {
 
 impl Default for ZoomOutOptions {
     fn default() -> Self {
-        Self { k_start: 20, k_end: 100, step: 10, anchor_weight: 20.0, bidirectional: true }
+        Self { k_start: 20, k_end: 100, step: 10, anchor_weight: 5.0, bidirectional: true }
     }
 }
 
