@@ -1,8 +1,8 @@
 //! Rotation-candidate selection on real, nearly symmetric pairs (TOSCA-5k humans, read from
 //! ../shared/data; skipped with a message when absent). On these pairs the alignment returns the right
 //! rotation and a half turn about the body axis; choosing by signal residual alone kept the half turn
-//! (mean NGE 0.36 and 0.38), the default extremity criterion keeps the right one (measured 0.081 and 0.071;
-//! docs/registration.md section 6). On horse14 -> horse7 the extremities point to the wrong candidate
+//! (mean NGE 0.36 and 0.38), the default criterion keeps the right one (measured 0.021 and 0.025 with the
+//! refinement; docs/registration.md section 6). On horse14 -> horse7 the extremities point to the wrong candidate
 //! (mean NGE 0.655) and the geodesic distortion of the refined maps overrides them (section 11). Run:
 //! `cargo test --test selection -- --nocapture`.
 
@@ -75,7 +75,7 @@ fn horse14_to_horse7_is_decided_by_the_refined_distortion() {
         rep.candidates.iter().map(|c| (c.extremity_mismatch, c.refined_distortion)).collect::<Vec<_>>(),
         rep.chosen
     );
-    // measured: mismatches 0.098 / 0.082, refined distortions 0.056 / 0.116; kept 0, mean NGE 0.034 (the other
+    // measured: mismatches 0.098 / 0.082, refined distortions 0.048 / 0.110; kept 0, mean NGE 0.023 (the other
     // candidate gives 0.655)
     assert!(rep.candidates.len() >= 2, "the pair no longer exercises the selection");
     assert_ne!(by_extremities, by_distortion, "the extremities and the distortion agree: the pair no longer exercises the override");
