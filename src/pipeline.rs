@@ -425,11 +425,11 @@ pub enum SelectionCriterion {
 }
 
 /// Under [`SelectionCriterion::ExtremitiesOrRefinedDistortion`], the refined maps' geodesic distortion
-/// decides when the second smallest exceeds the smallest by this factor (dimensionless). 1.2, from 49 TOSCA
-/// and Sumner multi-candidate pairs with the default refinement (docs/registration.md section 11): above a
-/// ratio of 1.15 the smallest distortion was the right candidate on 25 of 27 pairs (the other two: pairs
-/// where the extremities are wrong too); the wrong picks had ratios up to 1.149.
-pub const DECISIVE_DISTORTION_RATIO: Real = 1.2;
+/// decides when the second smallest exceeds the smallest by this factor (dimensionless). 2.0
+/// (docs/registration.md section 11): on 49 TOSCA and Sumner multi-candidate pairs a gate at 1.2 fixed 8
+/// wrong picks and kept every right one, but in the full TOSCA run it broke 3 other pairs, whose ratios
+/// were 1.29, 1.30 and 1.60; the wrong picks it fixed at ratios above 2 (2.30, 3.97, 6.09) stay fixed.
+pub const DECISIVE_DISTORTION_RATIO: Real = 2.0;
 
 /// Extremity mismatches closer than this (units of sqrt(area)) count as a tie under
 /// [`SelectionCriterion::Extremities`], decided by the residual.
@@ -1265,17 +1265,17 @@ mod tests {
         // no finite mismatch: the distortion alone; no finite distortion: the residual
         assert_eq!(choose_candidate(&residuals, &NAN3, &d, &NAN3, SelectionCriterion::DistortionExtremities), Some(0));
         assert_eq!(choose_candidate(&residuals, &m, &NAN3, &NAN3, SelectionCriterion::DistortionExtremities), Some(0));
-        // refined distortion: decisive (second smallest > 1.2 x smallest) overrides the extremities ...
+        // refined distortion: decisive (second smallest > 2 x smallest) overrides the extremities ...
         let ext = SelectionCriterion::ExtremitiesOrRefinedDistortion;
         let m = [0.10, 0.05, 0.2];
-        assert_eq!(choose_candidate(&residuals, &m, &NAN3, &[0.03, 0.12, 0.06], ext), Some(0));
-        // ... not decisive (0.05 vs 0.055): the extremities decide, as under Extremities
-        assert_eq!(choose_candidate(&residuals, &m, &NAN3, &[0.05, 0.12, 0.055], ext), Some(1));
+        assert_eq!(choose_candidate(&residuals, &m, &NAN3, &[0.03, 0.12, 0.07], ext), Some(0));
+        // ... not decisive (0.05 vs 0.09): the extremities decide, as under Extremities
+        assert_eq!(choose_candidate(&residuals, &m, &NAN3, &[0.05, 0.12, 0.09], ext), Some(1));
         // fewer than two finite distortions: the extremities
         assert_eq!(choose_candidate(&residuals, &m, &NAN3, &[0.01, f64::NAN, f64::NAN], ext), Some(1));
         assert_eq!(choose_candidate(&residuals, &m, &NAN3, &NAN3, ext), Some(1));
         // a NaN never counts as the smallest or second smallest
-        assert_eq!(choose_candidate(&residuals, &m, &NAN3, &[f64::NAN, 0.11, 0.1], ext), Some(1));
-        assert_eq!(choose_candidate(&residuals, &m, &NAN3, &[f64::NAN, 0.13, 0.1], ext), Some(2));
+        assert_eq!(choose_candidate(&residuals, &m, &NAN3, &[f64::NAN, 0.19, 0.1], ext), Some(1));
+        assert_eq!(choose_candidate(&residuals, &m, &NAN3, &[f64::NAN, 0.21, 0.1], ext), Some(2));
     }
 }
