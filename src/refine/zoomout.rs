@@ -52,6 +52,8 @@ pub struct ZoomOutOptions {
     /// the maps refined together ([`ZoomOutOptions::bidirectional`]), weight 20 / 10 / 5: Sumner 20 pairs
     /// 0.0212 / 0.0209 / 0.0212 (border 0.0270 / 0.0256 / 0.0249), TOSCA 29 pairs (4 per class, no wrong
     /// global match) 0.0180 / 0.0160 / 0.0150, sample pair 0.0056 / 0.0043 / 0.0030.
+    /// Weaker anchors cost search time (far candidates are rejected later): both maps of Sumner cat-01 ->
+    /// cat-05 refine in 0.45 s at 20, 1.17 s at 5.
     pub anchor_weight: f64,
     /// For a pair of maps ([`zoomout_pair`]): refine both directions with one functional map per round,
     /// the consensus `C = (C_ST + C_TS^T) / 2` of the forward map's `C_ST` and the backward map's `C_TS`
