@@ -232,14 +232,12 @@ pub fn zoomout_pair(
         let mut c_st = functional_map(source, target, &fwd, k);
         let mut c_ts = functional_map(target, source, &bwd, k);
         if opts.bidirectional {
+            // entry (r, q) of C_ST and entry (q, r) of C_TS both become their mean (each is read only here)
             for r in 0..k {
                 for q in 0..k {
-                    c_st[r * k + q] = 0.5 * (c_st[r * k + q] + c_ts[q * k + r]);
-                }
-            }
-            for r in 0..k {
-                for q in 0..k {
-                    c_ts[q * k + r] = c_st[r * k + q];
+                    let mean = 0.5 * (c_st[r * k + q] + c_ts[q * k + r]);
+                    c_st[r * k + q] = mean;
+                    c_ts[q * k + r] = mean;
                 }
             }
         }
