@@ -353,6 +353,9 @@ pub struct MatchReport {
     /// Landmark pairs `(source vertex, target vertex)` whose geodesic distances were added as channels
     /// ([`MatchOptions::landmark_weight`]; empty when off or when no extremities matched).
     pub landmarks: Vec<(usize, usize)>,
+    /// Extremities found on the source and on the target ([`crate::candidate_selection::signal_extremities`]
+    /// of the finest HKS channel; `None` when not looked for: one candidate and no landmarks).
+    pub extremity_counts: Option<(usize, usize)>,
     /// Fractions of source and of target vertices whose nearest vertex the refinement changed
     /// ([`MatchOptions::refinement`]; 0 when off).
     pub refinement_changed: (f64, f64),
@@ -402,9 +405,10 @@ pub struct MatchResult {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum SelectionCriterion {
-    /// [`SelectionCriterion::Extremities`], unless the geodesic distortion of the refined maps is decisive:
-    /// when the second smallest is more than [`DECISIVE_DISTORTION_RATIO`] times the smallest, the candidate
-    /// with the smallest. The refined maps are the nearest-vertex maps of each candidate's registration after
+    /// [`SelectionCriterion::Extremities`], unless the geodesic distortion of the refined maps is decisive
+    /// (the second smallest more than [`DECISIVE_DISTORTION_RATIO`] times the smallest) or the extremities
+    /// are too few to tell (a shape with fewer than [`MIN_DECIDING_EXTREMITIES`]): then the candidate with
+    /// the smallest refined distortion. The refined maps are the nearest-vertex maps of each candidate's registration after
     /// the selection levels, refined by the pipeline's ZoomOut ([`MatchOptions::zoomout`], both directions
     /// together), and their distortion is [`crate::candidate_selection::vertex_map_distortion`]. Default
     /// (docs/registration.md section 11).
@@ -430,6 +434,16 @@ pub enum SelectionCriterion {
 /// wrong picks and kept every right one, but in the full TOSCA run it broke 3 other pairs, whose ratios
 /// were 1.29, 1.30 and 1.60; the wrong picks it fixed at ratios above 2 (2.30, 3.97, 6.09) stay fixed.
 pub const DECISIVE_DISTORTION_RATIO: Real = 2.0;
+
+/// Under [`SelectionCriterion::ExtremitiesOrRefinedDistortion`], the extremity mismatch decides only when
+/// both shapes have at least this many extremities ([`crate::candidate_selection::signal_extremities`] of
+/// the finest HKS channel); otherwise the smallest refined distortion does. 3 (docs/registration.md section
+/// 12): a body shows 4-6 (head, hands or paws, feet, tail); with 1 or 2 (a curled-up pose, arms along the
+/// body) the mismatch of a wrong rotation can be the smaller. 9 of the 93 development shapes have at most 2;
+/// on the 37 multi-candidate pairs of the full benchmarks that involve one, the extremities chose wrong 8
+/// times and the refined distortion twice (each wrong choice a mean NGE more than 0.02 above the best
+/// candidate's), once on the same pair.
+pub const MIN_DECIDING_EXTREMITIES: usize = 3;
 
 /// Extremity mismatches closer than this (units of sqrt(area)) count as a tie under
 /// [`SelectionCriterion::Extremities`], decided by the residual.
@@ -662,21 +676,30 @@ pub fn match_prepared_with(
     block_ready(match_prepared_async(src, tgt, options, engine, progress))
 }
 
+/// What the candidates are chosen by, one entry per candidate (`NaN` where a score was not computed).
+struct CandidateScores<'a> {
+    /// Symmetric signal residuals.
+    residuals: &'a [f64],
+    /// Extremity mismatches.
+    mismatches: &'a [f64],
+    /// Geodesic distortions of the registration's maps.
+    distortions: &'a [f64],
+    /// Geodesic distortions of the refined maps.
+    refined_distortions: &'a [f64],
+    /// Extremities found on the source and on the target (`None` when not looked for).
+    extremity_counts: Option<(usize, usize)>,
+}
+
 /// The candidate to finish: under [`SelectionCriterion::Extremities`] the smallest finite extremity
 /// mismatch, ties (within [`SELECTION_TIE`]) decided by the residual, and the residual alone when no mismatch
 /// is finite; under [`SelectionCriterion::Residual`] the smallest residual; under
 /// [`SelectionCriterion::DistortionExtremities`] the smallest `distortion / best + mismatch / best` (the
 /// distortion alone without finite mismatches, the residual without finite distortions); under
 /// [`SelectionCriterion::ExtremitiesOrRefinedDistortion`] the smallest finite refined distortion when the
-/// second smallest exceeds it [`DECISIVE_DISTORTION_RATIO`] times, otherwise as `Extremities`. `None` when
-/// there is no candidate.
-fn choose_candidate(
-    residuals: &[f64],
-    mismatches: &[f64],
-    distortions: &[f64],
-    refined_distortions: &[f64],
-    criterion: SelectionCriterion,
-) -> Option<usize> {
+/// second smallest exceeds it [`DECISIVE_DISTORTION_RATIO`] times or when a shape has fewer than
+/// [`MIN_DECIDING_EXTREMITIES`] extremities, otherwise as `Extremities`. `None` when there is no candidate.
+fn choose_candidate(scores: &CandidateScores, criterion: SelectionCriterion) -> Option<usize> {
+    let CandidateScores { residuals, mismatches, distortions, refined_distortions, extremity_counts } = *scores;
     let by_residual = |set: &mut dyn Iterator<Item = usize>| set.min_by(|&a, &b| residuals[a].total_cmp(&residuals[b]));
     let best = |v: &[f64]| v.iter().copied().filter(|m| m.is_finite()).fold(f64::INFINITY, f64::min);
     let best_mismatch = best(mismatches);
@@ -684,10 +707,13 @@ fn choose_candidate(
     if criterion == SelectionCriterion::ExtremitiesOrRefinedDistortion {
         let mut finite: Vec<usize> = (0..refined_distortions.len()).filter(|&i| refined_distortions[i].is_finite()).collect();
         finite.sort_by(|&a, &b| refined_distortions[a].total_cmp(&refined_distortions[b]));
-        if let [first, second, ..] = finite[..] {
-            if refined_distortions[second] > DECISIVE_DISTORTION_RATIO * refined_distortions[first] {
+        let few_extremities = extremity_counts.is_some_and(|(s, t)| s.min(t) < MIN_DECIDING_EXTREMITIES);
+        match finite[..] {
+            [first, second, ..] if refined_distortions[second] > DECISIVE_DISTORTION_RATIO * refined_distortions[first] => {
                 return Some(first);
             }
+            [first, ..] if few_extremities => return Some(first),
+            _ => {}
         }
     }
     match criterion {
@@ -863,7 +889,15 @@ pub async fn match_prepared_async(
             progress.report(STAGE_SELECTION, (ci + 1) as f64 / regs.len() as f64)?;
         }
     }
-    let chosen = choose_candidate(&scores, &mismatches, &distortions, &refined_distortions, options.selection)
+    let extremity_counts = extremities.as_ref().map(|(s, t)| (s.len(), t.len()));
+    let candidate_scores = CandidateScores {
+        residuals: &scores,
+        mismatches: &mismatches,
+        distortions: &distortions,
+        refined_distortions: &refined_distortions,
+        extremity_counts,
+    };
+    let chosen = choose_candidate(&candidate_scores, options.selection)
         .ok_or_else(|| Error::InvalidOption { name: "max_candidates", message: "no rotation candidate".into() })?;
     let mut best = regs.swap_remove(chosen);
     let mut rotation = candidates[chosen].rotation;
@@ -986,6 +1020,7 @@ pub async fn match_prepared_async(
         rotation: rows(rotation),
         realign_degrees,
         landmarks,
+        extremity_counts,
         refinement_changed,
         candidates: reports,
         bijectivity: bijectivity(source, &forward_vertices, &backward_vertices, target.vertex_count()),
@@ -1246,36 +1281,60 @@ mod tests {
     #[test]
     fn candidate_choice_rules() {
         const NAN3: [f64; 3] = [f64::NAN; 3];
+        // five extremities on each shape: enough for the extremities to decide
+        let pick = |residuals: &[f64], mismatches: &[f64], distortions: &[f64], refined_distortions: &[f64], criterion| {
+            let scores = CandidateScores { residuals, mismatches, distortions, refined_distortions, extremity_counts: Some((5, 5)) };
+            choose_candidate(&scores, criterion)
+        };
         let residuals = [0.20, 0.25, 0.22];
         // the residual alone
-        assert_eq!(choose_candidate(&residuals, &[0.10, 0.05, 0.2], &NAN3, &NAN3, SelectionCriterion::Residual), Some(0));
+        assert_eq!(pick(&residuals, &[0.10, 0.05, 0.2], &NAN3, &NAN3, SelectionCriterion::Residual), Some(0));
         // the smallest mismatch wins over a smaller residual
-        assert_eq!(choose_candidate(&residuals, &[0.10, 0.05, 0.2], &NAN3, &NAN3, SelectionCriterion::Extremities), Some(1));
+        assert_eq!(pick(&residuals, &[0.10, 0.05, 0.2], &NAN3, &NAN3, SelectionCriterion::Extremities), Some(1));
         // mismatches within the tie margin: the residual decides among them (not among the rest)
-        assert_eq!(choose_candidate(&residuals, &[0.052, 0.05, 0.2], &NAN3, &NAN3, SelectionCriterion::Extremities), Some(0));
-        assert_eq!(choose_candidate(&residuals, &[0.2, 0.05, 0.052], &NAN3, &NAN3, SelectionCriterion::Extremities), Some(2));
+        assert_eq!(pick(&residuals, &[0.052, 0.05, 0.2], &NAN3, &NAN3, SelectionCriterion::Extremities), Some(0));
+        assert_eq!(pick(&residuals, &[0.2, 0.05, 0.052], &NAN3, &NAN3, SelectionCriterion::Extremities), Some(2));
         // no finite mismatch: the residual; NaN entries never win
-        assert_eq!(choose_candidate(&residuals, &NAN3, &NAN3, &NAN3, SelectionCriterion::Extremities), Some(0));
-        assert_eq!(choose_candidate(&residuals, &[f64::NAN, 0.3, f64::NAN], &NAN3, &NAN3, SelectionCriterion::Extremities), Some(1));
-        assert_eq!(choose_candidate(&[], &[], &[], &[], SelectionCriterion::Extremities), None);
+        assert_eq!(pick(&residuals, &NAN3, &NAN3, &NAN3, SelectionCriterion::Extremities), Some(0));
+        assert_eq!(pick(&residuals, &[f64::NAN, 0.3, f64::NAN], &NAN3, &NAN3, SelectionCriterion::Extremities), Some(1));
+        assert_eq!(pick(&[], &[], &[], &[], SelectionCriterion::Extremities), None);
         // distortion + mismatch, each relative to its best: 1.0 + 2.0, 2.0 + 1.0, 1.2 + 1.2 -> candidate 2
         let d = [0.05, 0.10, 0.06];
         let m = [0.10, 0.05, 0.06];
-        assert_eq!(choose_candidate(&residuals, &m, &d, &NAN3, SelectionCriterion::DistortionExtremities), Some(2));
+        assert_eq!(pick(&residuals, &m, &d, &NAN3, SelectionCriterion::DistortionExtremities), Some(2));
         // no finite mismatch: the distortion alone; no finite distortion: the residual
-        assert_eq!(choose_candidate(&residuals, &NAN3, &d, &NAN3, SelectionCriterion::DistortionExtremities), Some(0));
-        assert_eq!(choose_candidate(&residuals, &m, &NAN3, &NAN3, SelectionCriterion::DistortionExtremities), Some(0));
+        assert_eq!(pick(&residuals, &NAN3, &d, &NAN3, SelectionCriterion::DistortionExtremities), Some(0));
+        assert_eq!(pick(&residuals, &m, &NAN3, &NAN3, SelectionCriterion::DistortionExtremities), Some(0));
         // refined distortion: decisive (second smallest > 2 x smallest) overrides the extremities ...
         let ext = SelectionCriterion::ExtremitiesOrRefinedDistortion;
         let m = [0.10, 0.05, 0.2];
-        assert_eq!(choose_candidate(&residuals, &m, &NAN3, &[0.03, 0.12, 0.07], ext), Some(0));
+        assert_eq!(pick(&residuals, &m, &NAN3, &[0.03, 0.12, 0.07], ext), Some(0));
         // ... not decisive (0.05 vs 0.09): the extremities decide, as under Extremities
-        assert_eq!(choose_candidate(&residuals, &m, &NAN3, &[0.05, 0.12, 0.09], ext), Some(1));
+        assert_eq!(pick(&residuals, &m, &NAN3, &[0.05, 0.12, 0.09], ext), Some(1));
         // fewer than two finite distortions: the extremities
-        assert_eq!(choose_candidate(&residuals, &m, &NAN3, &[0.01, f64::NAN, f64::NAN], ext), Some(1));
-        assert_eq!(choose_candidate(&residuals, &m, &NAN3, &NAN3, ext), Some(1));
+        assert_eq!(pick(&residuals, &m, &NAN3, &[0.01, f64::NAN, f64::NAN], ext), Some(1));
+        assert_eq!(pick(&residuals, &m, &NAN3, &NAN3, ext), Some(1));
         // a NaN never counts as the smallest or second smallest
-        assert_eq!(choose_candidate(&residuals, &m, &NAN3, &[f64::NAN, 0.19, 0.1], ext), Some(1));
-        assert_eq!(choose_candidate(&residuals, &m, &NAN3, &[f64::NAN, 0.21, 0.1], ext), Some(2));
+        assert_eq!(pick(&residuals, &m, &NAN3, &[f64::NAN, 0.19, 0.1], ext), Some(1));
+        assert_eq!(pick(&residuals, &m, &NAN3, &[f64::NAN, 0.21, 0.1], ext), Some(2));
+        // too few extremities on either shape: the smallest refined distortion, however close
+        let few = |counts| {
+            let scores = CandidateScores {
+                residuals: &residuals,
+                mismatches: &m,
+                distortions: &NAN3,
+                refined_distortions: &[0.05, 0.12, 0.049],
+                extremity_counts: Some(counts),
+            };
+            choose_candidate(&scores, ext)
+        };
+        assert_eq!(few((2, 5)), Some(2));
+        assert_eq!(few((6, 1)), Some(2));
+        assert_eq!(few((3, 3)), Some(1));
+        // ... but never under the other criteria, and not without a finite refined distortion
+        let scores = CandidateScores { residuals: &residuals, mismatches: &m, distortions: &NAN3, refined_distortions: &[0.05, 0.12, 0.049], extremity_counts: Some((2, 2)) };
+        assert_eq!(choose_candidate(&scores, SelectionCriterion::Extremities), Some(1));
+        let scores = CandidateScores { refined_distortions: &NAN3, ..scores };
+        assert_eq!(choose_candidate(&scores, ext), Some(1));
     }
 }

@@ -3,7 +3,9 @@
 //! rotation and a half turn about the body axis; choosing by signal residual alone kept the half turn
 //! (mean NGE 0.36 and 0.38), the default criterion keeps the right one (measured 0.021 and 0.025 with the
 //! refinement; docs/registration.md section 6). On horse14 -> horse7 the extremities point to the wrong candidate
-//! (mean NGE 0.655) and the geodesic distortion of the refined maps overrides them (section 11). Run:
+//! (mean NGE 0.655) and the geodesic distortion of the refined maps overrides them (section 11). victoria17
+//! shows two extremities (arms along the body), too few for them to decide: there the smallest refined
+//! distortion does (section 12). Run:
 //! `cargo test --test selection -- --nocapture`.
 
 use std::path::PathBuf;
@@ -63,13 +65,18 @@ fn michael13_to_michael18_keeps_the_right_candidate() {
     check_pair("michael13", "michael18");
 }
 
-#[test]
-fn horse14_to_horse7_is_decided_by_the_refined_distortion() {
-    let Some((rep, mean)) = match_pair("horse14", "horse7") else { return };
+/// The candidates with the smallest extremity mismatch and with the smallest refined distortion.
+fn smallest_mismatch_and_distortion(rep: &cubecorr::pipeline::MatchReport) -> (usize, usize) {
     let by = |f: fn(&cubecorr::pipeline::CandidateReport) -> f64| {
         (0..rep.candidates.len()).min_by(|&a, &b| f(&rep.candidates[a]).total_cmp(&f(&rep.candidates[b]))).expect("candidates")
     };
-    let (by_extremities, by_distortion) = (by(|c| c.extremity_mismatch), by(|c| c.refined_distortion));
+    (by(|c| c.extremity_mismatch), by(|c| c.refined_distortion))
+}
+
+#[test]
+fn horse14_to_horse7_is_decided_by_the_refined_distortion() {
+    let Some((rep, mean)) = match_pair("horse14", "horse7") else { return };
+    let (by_extremities, by_distortion) = smallest_mismatch_and_distortion(&rep);
     println!(
         "horse14 -> horse7: (extremity mismatch, refined distortion) {:?}, kept {}; mean NGE {mean:.4}",
         rep.candidates.iter().map(|c| (c.extremity_mismatch, c.refined_distortion)).collect::<Vec<_>>(),
@@ -81,4 +88,28 @@ fn horse14_to_horse7_is_decided_by_the_refined_distortion() {
     assert_ne!(by_extremities, by_distortion, "the extremities and the distortion agree: the pair no longer exercises the override");
     assert_eq!(rep.chosen, by_distortion);
     assert!(mean < 0.1, "horse14 -> horse7: mean NGE {mean}");
+}
+
+#[test]
+fn victoria1_to_victoria17_has_too_few_extremities_to_decide() {
+    let Some((rep, mean)) = match_pair("victoria1", "victoria17") else { return };
+    let (by_extremities, by_distortion) = smallest_mismatch_and_distortion(&rep);
+    let mut d: Vec<f64> = rep.candidates.iter().map(|c| c.refined_distortion).collect();
+    d.sort_by(f64::total_cmp);
+    println!(
+        "victoria1 -> victoria17: extremities {:?}, (extremity mismatch, refined distortion) {:?}, kept {}; mean NGE {mean:.4}",
+        rep.extremity_counts,
+        rep.candidates.iter().map(|c| (c.extremity_mismatch, c.refined_distortion)).collect::<Vec<_>>(),
+        rep.chosen
+    );
+    // measured: extremities 3 and 2, mismatches 0.079 / 0.186, refined distortions 0.027 /
+    // 0.024 (not decisive); kept 1, mean NGE 0.036 (candidate_lab: the candidate of the smaller mismatch gives
+    // 0.515)
+    assert!(rep.candidates.len() >= 2, "the pair no longer exercises the selection");
+    let (s, t) = rep.extremity_counts.expect("extremities looked for");
+    assert!(s.min(t) < cubecorr::pipeline::MIN_DECIDING_EXTREMITIES, "extremities {s} / {t}: enough to decide");
+    assert!(d[1] <= cubecorr::pipeline::DECISIVE_DISTORTION_RATIO * d[0], "the distortion is decisive by itself");
+    assert_ne!(by_extremities, by_distortion, "the extremities and the distortion agree: the pair no longer exercises the rule");
+    assert_eq!(rep.chosen, by_distortion);
+    assert!(mean < 0.1, "victoria1 -> victoria17: mean NGE {mean}");
 }
