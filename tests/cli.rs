@@ -201,3 +201,43 @@ fn match_names_which_mesh_is_invalid() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn eval_writes_the_error_of_every_correspondence_and_leaves_out_jumping_ones() {
+    let dir = temp_dir("eval-consistency");
+    let mesh = cubecorr::mesh::generate::icosphere(2);
+    let n = mesh.vertex_count();
+    let ico = dir.join("ico.ply");
+    std::fs::write(&ico, write_mesh(&mesh, Format::Ply).unwrap()).unwrap();
+    let out_dir = dir.join("out");
+    let ok = matching(&ico, &ico, &out_dir);
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    // every vertex to itself (1-based .vts lines), but row 10 jumps to the antipode of vertex 10
+    let p = mesh.positions[10];
+    let antipode = (0..n).min_by(|&a, &b| p.dot(mesh.positions[a]).total_cmp(&p.dot(mesh.positions[b]))).unwrap();
+    let a: String = (1..=n).map(|v| format!("{v}\n")).collect();
+    let b: String = (0..n).map(|v| format!("{}\n", if v == 10 { antipode } else { v } + 1)).collect();
+    let (va, vb) = (dir.join("a.vts"), dir.join("b.vts"));
+    std::fs::write(&va, a).unwrap();
+    std::fs::write(&vb, b).unwrap();
+    let gt = format!("{}:{}", va.display(), vb.display());
+    let out = run(&["eval".as_ref(), ico.as_os_str(), ico.as_os_str(), out_dir.as_os_str(), "--gt".as_ref(), gt.as_ref()]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let csv = std::fs::read_to_string(out_dir.join("nge.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().collect();
+    assert_eq!(rows[0], "source_vertex,truth_vertex,nge");
+    assert_eq!(rows.len(), n + 1);
+    assert!(rows[11].starts_with(&format!("10,{antipode},")), "{}", rows[11]);
+    for row in &rows[1..] {
+        let nge: f64 = row.rsplit(',').next().unwrap().parse().unwrap();
+        assert!(nge.is_finite() && nge >= 0.0, "{row}");
+    }
+    // the jumping row alone is left out of the `consistent` figures (a property of the ground truth, whatever
+    // the map: a sphere matched onto itself may come out rotated)
+    assert!(stdout.contains("without the 1 ground-truth correspondences"), "{stdout}");
+    let line = |label: &str| stdout.lines().find(|l| l.starts_with(label)).unwrap_or_else(|| panic!("no `{label}` line: {stdout}")).to_string();
+    assert!(line("consistent").contains(&format!("n={}", n - 1)), "{stdout}");
+    assert!(line("all").contains(&format!("n={n}")), "{stdout}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

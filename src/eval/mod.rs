@@ -10,6 +10,8 @@
 //! - [`normalized_geodesic_errors`], [`evaluate_vertex_map`], [`evaluate_point_map`]: NGE per match against a
 //!   [`GroundTruth`] (identity or `.vts` pairs);
 //! - [`summarize`], [`cqc_curve`], [`cqc_csv`], [`cqc_svg`]: statistics and plots;
+//! - [`inconsistent_rows`]: ground-truth correspondences that jump away from their neighbours (TOSCA's
+//!   remeshed `.vts` files near touching parts), to report the error without them as well;
 //! - [`border_vertices`]: theta/phi margins of the equirectangular grid (seed Eq. 2);
 //! - [`nid`]: seed Eq. 4.
 //!
@@ -36,6 +38,7 @@ mod geodesic;
 mod geodesic_error;
 mod graph_geodesic;
 mod nid;
+mod truth_consistency;
 
 pub use border::{border_sources_on_target, border_vertices, is_border_position, sphere_angles, SEED_BORDER_MARGIN};
 pub use cqc::{cqc_csv, cqc_curve, cqc_svg, summarize, ErrorSummary, CQC_MAX_R};
@@ -47,3 +50,4 @@ pub use geodesic_error::{
 };
 pub use graph_geodesic::{dijkstra_distances, fast_marching_distances, FastMarchingGeodesics};
 pub use nid::{nid, NidOptions};
+pub use truth_consistency::{inconsistent_rows, TRUTH_INCONSISTENCY};

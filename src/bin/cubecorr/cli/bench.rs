@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use cubecorr::eval::{DistanceTable, GroundTruth, HeatGeodesics, HeatOptions};
+use cubecorr::eval::{inconsistent_rows, DistanceTable, GroundTruth, HeatGeodesics, HeatOptions, TRUTH_INCONSISTENCY};
 use cubecorr::evaluate::evaluate_forward_with;
 use cubecorr::pipeline::{match_prepared_with, prepare, FlowEngine, Grid, MatchOptions, PreparedShape};
 use cubecorr::{Progress, Result, TriMesh};
@@ -147,6 +147,12 @@ struct Row {
     candidates: usize,
     /// Evaluation time (building the target's distance table, when this pair is the first onto it).
     eval_seconds: f64,
+    /// Ground-truth correspondences that jump away from their neighbours' (`eval::inconsistent_rows`; 0
+    /// for the identity).
+    inconsistent: usize,
+    /// Mean and p99 NGE without those correspondences.
+    consistent_mean: f64,
+    consistent_p99: f64,
 }
 
 pub fn run(args: Args) -> Result<i32> {
@@ -255,7 +261,10 @@ fn run_pair(
     }
     let Some((_, geo)) = table.as_ref() else { return Err("no distance table".into()) };
     let border = border_flags(&result.target_sphere_initial, &truth, result.forward.len()).map_err(|e| e.to_string())?;
-    let e = evaluate_forward_with(target_mesh, geo, &result.forward, &border, &truth, &Progress::none()).map_err(|e| e.to_string())?;
+    let mut e = evaluate_forward_with(target_mesh, geo, &result.forward, &border, &truth, &Progress::none()).map_err(|e| e.to_string())?;
+    let flags = inconsistent_rows(&src.mesh, target_mesh, geo, &truth, TRUTH_INCONSISTENCY, &Progress::none()).map_err(|e| e.to_string())?;
+    e.set_inconsistent_rows(&flags).map_err(|e| e.to_string())?;
+    let consistent = e.consistent.unwrap_or(e.all);
     Ok(Row {
         status: String::new(),
         mean: e.all.mean,
@@ -268,21 +277,41 @@ fn run_pair(
         seconds,
         candidates: result.report.candidates.len(),
         eval_seconds: clock.lap(),
+        inconsistent: e.inconsistent_rows,
+        consistent_mean: consistent.mean,
+        consistent_p99: consistent.p99,
         ..Row::default()
     })
 }
 
 fn write_tables(dir: &Path, rows: &[Row]) -> Result<()> {
-    let mut csv = String::from("category,source,target,grid,status,mean,median,p95,p99,border_mean,border_count,cqc_05,seconds,eval_seconds,candidates\n");
+    let mut csv = String::from("category,source,target,grid,status,mean,median,p95,p99,border_mean,border_count,cqc_05,seconds,eval_seconds,candidates,gt_inconsistent,consistent_mean,consistent_p99\n");
     for r in rows {
         let _ = writeln!(
             csv,
-            "{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.4},{:.3},{:.3},{}",
-            r.category, r.source, r.target, r.grid, if r.status.is_empty() { "ok" } else { &r.status }, r.mean, r.median, r.p95, r.p99, r.border_mean, r.border_count, r.cqc_05, r.seconds, r.eval_seconds, r.candidates
+            "{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.4},{:.3},{:.3},{},{},{:.6},{:.6}",
+            r.category,
+            r.source,
+            r.target,
+            r.grid,
+            if r.status.is_empty() { "ok" } else { &r.status },
+            r.mean,
+            r.median,
+            r.p95,
+            r.p99,
+            r.border_mean,
+            r.border_count,
+            r.cqc_05,
+            r.seconds,
+            r.eval_seconds,
+            r.candidates,
+            r.inconsistent,
+            r.consistent_mean,
+            r.consistent_p99
         );
     }
     std::fs::write(dir.join("results.csv"), csv)?;
-    let mut md = String::from("| category | grid | pairs | mean NGE | median | p95 | p99 (max over pairs) | border mean | CQC@0.05 | s/pair | mean > 0.2 | skipped |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    let mut md = String::from("| category | grid | pairs | mean NGE | median | p95 | p99 (max over pairs) | border mean | CQC@0.05 | s/pair | mean > 0.2 | skipped | mean, consistent GT | p99 (max), consistent GT |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     let mut groups: BTreeMap<(String, &str), Vec<&Row>> = BTreeMap::new();
     for r in rows {
         groups.entry((r.category.clone(), r.grid)).or_default().push(r);
@@ -292,9 +321,10 @@ fn write_tables(dir: &Path, rows: &[Row]) -> Result<()> {
         let n = ok.len().max(1) as f64;
         let avg = |f: fn(&Row) -> f64| ok.iter().map(|r| f(r)).sum::<f64>() / n;
         let p99max = ok.iter().map(|r| r.p99).fold(0.0, f64::max);
+        let consistent_p99max = ok.iter().map(|r| r.consistent_p99).fold(0.0, f64::max);
         let _ = writeln!(
             md,
-            "| {cat} | {grid} | {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.3} | {:.2} | {} | {} |",
+            "| {cat} | {grid} | {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.3} | {:.2} | {} | {} | {:.4} | {:.4} |",
             ok.len(),
             avg(|r| r.mean),
             avg(|r| r.median),
@@ -304,10 +334,12 @@ fn write_tables(dir: &Path, rows: &[Row]) -> Result<()> {
             avg(|r| r.cqc_05),
             avg(|r| r.seconds),
             ok.iter().filter(|r| r.mean > 0.2).count(),
-            rs.len() - ok.len()
+            rs.len() - ok.len(),
+            avg(|r| r.consistent_mean),
+            consistent_p99max
         );
     }
-    md.push_str("\n`mean > 0.2`: pairs whose mean NGE exceeds 0.2 (a wrong global match, not a local error).\nPer pair: see results.csv. NGE = geodesic error on the target / sqrt(target area), heat-method geodesics.\n");
+    md.push_str("\n`mean > 0.2`: pairs whose mean NGE exceeds 0.2 (a wrong global match, not a local error).\n`consistent GT`: without the ground-truth correspondences that jump more than 0.1 sqrt(area) from their neighbours' (TOSCA's remeshed .vts files near touching parts; the same as all vertices for the identity).\nPer pair: see results.csv. NGE = geodesic error on the target / sqrt(target area), heat-method geodesics.\n");
     std::fs::write(dir.join("results.md"), md)?;
     Ok(())
 }

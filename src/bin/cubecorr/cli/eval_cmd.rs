@@ -2,8 +2,11 @@
 
 use std::path::{Path, PathBuf};
 
-use cubecorr::eval::{border_sources_on_target, cqc_csv, cqc_svg, ErrorSummary, GroundTruth, SEED_BORDER_MARGIN};
-use cubecorr::evaluate::{evaluate_forward, Evaluation};
+use cubecorr::eval::{
+    border_sources_on_target, cqc_csv, cqc_svg, inconsistent_rows, ErrorSummary, GeodesicSolver, GroundTruth, HeatGeodesics,
+    HeatOptions, SEED_BORDER_MARGIN, TRUTH_INCONSISTENCY,
+};
+use cubecorr::evaluate::{evaluate_forward_with, Evaluation};
 use cubecorr::math::Vec3;
 use cubecorr::nearest_point::SurfacePoint;
 use cubecorr::{Error, Progress, Result};
@@ -93,8 +96,20 @@ pub fn summary_line(label: &str, s: &ErrorSummary) -> String {
     )
 }
 
-/// Writes cqc.csv and cqc.svg for an evaluation into `dir`.
+/// `nge.csv`: one `source_vertex,truth_vertex,nge` row per ground-truth correspondence (0-based vertices,
+/// in the ground truth's order), to find where a map goes wrong.
+fn nge_csv(e: &Evaluation) -> String {
+    let c = &e.correspondences;
+    let mut out = String::from("source_vertex,truth_vertex,nge\n");
+    for k in 0..c.errors.len() {
+        out += &format!("{},{},{:.6}\n", c.source_vertices[k], c.truth_vertices[k], c.errors[k]);
+    }
+    out
+}
+
+/// Writes cqc.csv, cqc_border.csv, cqc.svg and nge.csv for an evaluation into `dir`.
 pub fn write_cqc(dir: &Path, e: &Evaluation) -> Result<()> {
+    std::fs::write(dir.join("nge.csv"), nge_csv(e))?;
     std::fs::write(dir.join("cqc.csv"), cqc_csv(&e.cqc_all))?;
     std::fs::write(dir.join("cqc_border.csv"), cqc_csv(&e.cqc_border))?;
     std::fs::write(dir.join("cqc.svg"), cqc_svg(&[("all vertices", &e.cqc_all), ("border vertices", &e.cqc_border)]))?;
@@ -130,22 +145,31 @@ pub fn run(args: Args) -> Result<i32> {
     }
     let truth = ground_truth(&args.gt)?;
     let border = border_flags(&sphere, &truth, src.vertex_count())?;
-    let e = match args.geodesics.as_str() {
-        "heat" => evaluate_forward(&tgt, &forward, &border, &truth, &Progress::none())?,
-        "fast-marching" => {
-            let fm = cubecorr::eval::FastMarchingGeodesics::new(&tgt)?;
-            cubecorr::evaluate::evaluate_forward_with(&tgt, &fm, &forward, &border, &truth, &Progress::none())?
-        }
+    let geo: Box<dyn GeodesicSolver> = match args.geodesics.as_str() {
+        "heat" => Box::new(HeatGeodesics::new(&tgt, &HeatOptions::default())?),
+        "fast-marching" => Box::new(cubecorr::eval::FastMarchingGeodesics::new(&tgt)?),
         other => return Err(Error::InvalidOption { name: "--geodesics", message: format!("`{other}`: use heat or fast-marching") }),
     };
+    let mut e = evaluate_forward_with(&tgt, geo.as_ref(), &forward, &border, &truth, &Progress::none())?;
+    if matches!(truth, GroundTruth::Pairs { .. }) {
+        let flags = inconsistent_rows(&src, &tgt, geo.as_ref(), &truth, TRUTH_INCONSISTENCY, &Progress::none())?;
+        e.set_inconsistent_rows(&flags)?;
+    }
     write_cqc(&args.dir, &e)?;
     if args.json {
         print_json(&to_json(&e));
     } else {
         println!("{}", summary_line("all", &e.all));
         println!("{}", summary_line("border", &e.border));
+        if let Some(c) = &e.consistent {
+            println!("{}", summary_line("consistent", c));
+            println!(
+                "consistent: without the {} ground-truth correspondences that jump more than {TRUTH_INCONSISTENCY} sqrt(area) from their neighbours'",
+                e.inconsistent_rows
+            );
+        }
         println!("geodesics: {}", e.geodesics);
-        println!("wrote {}/cqc.csv, cqc_border.csv, cqc.svg", args.dir.display());
+        println!("wrote {}/cqc.csv, cqc_border.csv, cqc.svg, nge.csv", args.dir.display());
     }
     Ok(0)
 }
