@@ -102,13 +102,14 @@ pub struct MatchOptions {
     /// Per-level channel weights (`[level][channel]`, one weight per HKS time, the last row repeats; empty
     /// = all 1). Default empty.
     pub channel_weights: Vec<Vec<f64>>,
-    /// Number of coarse levels on which every rotation candidate is registered before the one with the
-    /// smallest symmetric residual is kept and finished alone (0 or >= the number of levels = register every
-    /// candidate at every level). Default 2.
+    /// Number of coarse levels on which every rotation candidate is registered before one is kept (by
+    /// [`MatchOptions::selection`]) and finished alone (0 or >= the number of levels = register every
+    /// candidate at every level, then choose). Default 2.
     pub selection_levels: usize,
     /// How registration and alignment channels are made from the HKS. Default `log_hks`.
     pub channels: ChannelKind,
-    /// How the rotation candidate to finish is chosen after the selection levels. Default `extremities`.
+    /// How the rotation candidate to finish is chosen after the selection levels ([`SelectionCriterion`]).
+    /// Default `extremities_or_refined_distortion`.
     pub selection: SelectionCriterion,
     /// Rigid corrections after the selection levels: each folds the rigid part of the kept candidate's
     /// coarse registration into its rotation (the least-squares rotations of the source and of the target
