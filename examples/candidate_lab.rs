@@ -9,8 +9,9 @@
 //! `EXT_R` / `EXT_CHANNEL` (extremity radius in sqrt(area), channel index; defaults as the pipeline),
 //! `CURV_T` (smoothing time of the mean curvature, unit-area units, default 1e-3), `ZOOMOUT` (also the
 //! spectral residual of ZoomOut from the coarse map, without anchors and with weight 20: `zres0`, `zres20`),
-//! `ZDIST` (also the geodesic distortion `zdist` of the pipeline's refined maps from the coarse maps, and
-//! their NGE `znge`), `COARSE_ONLY` (stop each candidate after the coarse levels: no final scores).
+//! `ZDIST` (also the geodesic distortion `zdist` of the pipeline's refined maps from the coarse maps, their
+//! NGE `znge`, and the Pearson correlations through the refined forward map of the finest HKS channel
+//! `zdesc`, of every channel on average `zdescmean` and of the smoothed mean curvature `zcurv`), `COARSE_ONLY` (stop each candidate after the coarse levels: no final scores).
 //!
 //! Criteria: `sym` = symmetric signal residual; `dist` = geodesic distortion: mean
 //! |d_S(a, b) - d_T(f(a), f(b))| over pairs of 64 farthest-point samples, each side normalised by the square
@@ -209,6 +210,25 @@ fn main() {
                 let (zd, map) = refined_distortion(&r, &bs, &bt, &ms, &mt, &ds, &samples, &geo_t);
                 let e = cubecorr::eval::evaluate_vertex_map(&mt, &geo_t, &map, &gt, &Progress::none()).unwrap();
                 line += &format!(" zdist {zd:.4} znge {:.4}", cubecorr::eval::summarize(&e.errors).mean);
+                // agreement of per-vertex signals through the refined map: Pearson correlation of the finest
+                // HKS channel and of the smoothed mean curvature (source vertex against its image)
+                let pearson = |a: &[f64], b: &[f64]| {
+                    let n = a.len() as f64;
+                    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+                    let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
+                    let va: f64 = a.iter().map(|x| (x - ma) * (x - ma)).sum();
+                    let vb: f64 = b.iter().map(|y| (y - mb) * (y - mb)).sum();
+                    cov / (va * vb).sqrt()
+                };
+                let through = |t: &[f64]| -> Vec<f64> { map.iter().map(|&j| t[j]).collect() };
+                let descs: Vec<f64> =
+                    (0..src.channels.len()).map(|c| pearson(&src.channels[c], &through(&tgt.channels[c]))).collect();
+                line += &format!(
+                    " zdesc {:.4} zdescmean {:.4} zcurv {:.4}",
+                    descs[descs.len() - 1],
+                    descs.iter().sum::<f64>() / descs.len() as f64,
+                    pearson(&hs, &through(&ht))
+                );
             }
             if std::env::var("COARSE_ONLY").is_ok() {
                 println!("{line}{realigned}");

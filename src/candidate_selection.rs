@@ -1,6 +1,8 @@
-//! Choosing between rotation candidates by how well the registered maps carry a shape's extremities (head,
+//! Choosing between rotation candidates: by how well the registered maps carry a shape's extremities (head,
 //! hands, feet, tail tips: the few most prominent maxima of a heat kernel signature channel) onto the other
-//! shape's extremities.
+//! shape's extremities ([`extremity_mismatch`]), by the geodesic distortion of the maps
+//! ([`DistortionProbe`]), and by how well they carry a per-vertex signal such as the signed mean curvature
+//! ([`signal_correlation`], the pipeline's default since docs/registration.md section 14).
 //!
 //! Why: a human body is nearly symmetric under a half turn about its vertical axis (front to back together
 //! with left to right; a proper rotation, so the sphere maps cannot rule it out). On such pairs the
@@ -228,6 +230,37 @@ impl DistortionProbe {
     /// As [`pairwise_distances`] (an index out of range).
     pub fn of_vertex_map(&self, map: &[usize]) -> Result<Real> {
         vertex_map_distortion(&self.source_distances, &self.samples, map, &self.target, self.target_scale)
+    }
+}
+
+/// Pearson correlation, over the source vertices `i`, of `source_signal[i]` and `target_signal[map[i]]`: how
+/// well a vertex map (#V_s target vertex indices) carries a per-vertex signal onto the other shape's, in
+/// `[-1, 1]` (1 = an affine image). `NaN` when either side is constant or the map is empty.
+///
+/// Used with the smoothed signed mean curvature ([`crate::operators::smoothed_mean_curvature`]) of both
+/// shapes to choose between rotation candidates (docs/registration.md section 14): a front-to-back half turn
+/// of a body is nearly an isometry, so distances and heat kernel signatures barely tell it from the right
+/// rotation, but it carries the convex front onto the back, the toes onto the heels, the kneecaps onto the
+/// hollows of the knees.
+///
+/// # Panics
+/// If an entry of `map` is out of range of `target_signal`, or `map` is longer than `source_signal`.
+pub fn signal_correlation(source_signal: &[Real], target_signal: &[Real], map: &[usize]) -> Real {
+    let n = map.len() as Real;
+    let pairs = || map.iter().enumerate().map(|(i, &j)| (source_signal[i], target_signal[j]));
+    let (ma, mb) = pairs().fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
+    let (ma, mb) = (ma / n, mb / n);
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for (x, y) in pairs() {
+        let (x, y) = (x - ma, y - mb);
+        sab += x * y;
+        saa += x * x;
+        sbb += y * y;
+    }
+    if saa > 0.0 && sbb > 0.0 {
+        sab / (saa * sbb).sqrt()
+    } else {
+        Real::NAN
     }
 }
 

@@ -14,7 +14,7 @@ use std::task::{Context, Poll, Waker};
 use serde::{Deserialize, Serialize};
 
 use crate::align::{self, AlignOptions, RotationCandidate};
-use crate::candidate_selection::{extremity_mismatch, signal_extremities, DistortionProbe, EXTREMITY_RADIUS};
+use crate::candidate_selection::{extremity_mismatch, signal_correlation, signal_extremities, DistortionProbe, EXTREMITY_RADIUS};
 use crate::clock::StageTimer;
 use crate::hks::{HksOptions, HksSolver};
 use crate::landmarks::{geodesic_channels, matched_extremities};
@@ -24,6 +24,7 @@ use crate::nearest_point::{MeshLocator, SurfacePoint};
 use crate::optical_flow::pyramid::FlowProblem;
 use crate::optical_flow::{self, GridKind, RegistrationOptions};
 use crate::operators::eigen::EigenPairs;
+use crate::operators::{smoothed_mean_curvature, CURVATURE_SMOOTHING};
 use crate::refine::{self, Anchors, SpectralBasis, ZoomOutOptions};
 use crate::sphere::count_inverted;
 use crate::sphere::{sphere_map, SphereDiagnostics, SphereMapOptions};
@@ -307,6 +308,10 @@ pub struct CandidateReport {
     /// better; `NaN` unless [`SelectionCriterion::ExtremitiesOrRefinedDistortion`] chose among several
     /// candidates).
     pub refined_distortion: f64,
+    /// Correlation of the smoothed mean curvature through the refined maps after the selection levels (in
+    /// `[-1, 1]`, larger is better; `NaN` unless [`SelectionCriterion::RefinedCurvature`] chose among several
+    /// candidates).
+    pub curvature_correlation: f64,
     /// One-sided residual (source against target) where this candidate's registration stopped (smaller is
     /// better).
     pub residual: f64,
@@ -406,14 +411,23 @@ pub struct MatchResult {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum SelectionCriterion {
+    /// The largest correlation of the smoothed signed mean curvature through the refined maps
+    /// ([`crate::candidate_selection::signal_correlation`] of
+    /// [`crate::operators::smoothed_mean_curvature`] at [`crate::operators::CURVATURE_SMOOTHING`], source
+    /// vertex against its image). The refined maps are the nearest-vertex maps of each candidate's
+    /// registration after the selection levels, refined by the pipeline's ZoomOut ([`MatchOptions::zoomout`],
+    /// both directions together). Without a finite correlation, as
+    /// [`SelectionCriterion::ExtremitiesOrRefinedDistortion`] without distortions (the extremities). Default
+    /// (docs/registration.md section 14).
+    #[default]
+    RefinedCurvature,
     /// [`SelectionCriterion::Extremities`], unless the geodesic distortion of the refined maps is decisive
     /// (the second smallest more than [`DECISIVE_DISTORTION_RATIO`] times the smallest) or the extremities
     /// are too few to tell (a shape with fewer than [`MIN_DECIDING_EXTREMITIES`]): then the candidate with
     /// the smallest refined distortion. The refined maps are the nearest-vertex maps of each candidate's registration after
     /// the selection levels, refined by the pipeline's ZoomOut ([`MatchOptions::zoomout`], both directions
-    /// together), and their distortion is [`crate::candidate_selection::vertex_map_distortion`]. Default
-    /// (docs/registration.md section 11).
-    #[default]
+    /// together), and their distortion is [`crate::candidate_selection::vertex_map_distortion`]
+    /// (docs/registration.md sections 11, 12; the default before section 14).
     ExtremitiesOrRefinedDistortion,
     /// The smallest extremity mismatch ([`crate::candidate_selection::extremity_mismatch`]: how far the mapped
     /// extremities of the finest HKS channel land from the other shape's, in units of sqrt(area)); candidates
@@ -687,6 +701,8 @@ struct CandidateScores<'a> {
     distortions: &'a [f64],
     /// Geodesic distortions of the refined maps.
     refined_distortions: &'a [f64],
+    /// Correlations of the smoothed mean curvature through the refined maps.
+    curvature_correlations: &'a [f64],
     /// Extremities found on the source and on the target (`None` when not looked for).
     extremity_counts: Option<(usize, usize)>,
 }
@@ -698,9 +714,23 @@ struct CandidateScores<'a> {
 /// distortion alone without finite mismatches, the residual without finite distortions); under
 /// [`SelectionCriterion::ExtremitiesOrRefinedDistortion`] the smallest finite refined distortion when the
 /// second smallest exceeds it [`DECISIVE_DISTORTION_RATIO`] times or when a shape has fewer than
-/// [`MIN_DECIDING_EXTREMITIES`] extremities, otherwise as `Extremities`. `None` when there is no candidate.
+/// [`MIN_DECIDING_EXTREMITIES`] extremities, otherwise as `Extremities`; under
+/// [`SelectionCriterion::RefinedCurvature`] the largest finite curvature correlation (ties to the first),
+/// as `ExtremitiesOrRefinedDistortion` when there is none. `None` when there is no candidate.
 fn choose_candidate(scores: &CandidateScores, criterion: SelectionCriterion) -> Option<usize> {
-    let CandidateScores { residuals, mismatches, distortions, refined_distortions, extremity_counts } = *scores;
+    let CandidateScores { residuals, mismatches, distortions, refined_distortions, curvature_correlations, extremity_counts } = *scores;
+    if criterion == SelectionCriterion::RefinedCurvature {
+        let best = (0..curvature_correlations.len())
+            .filter(|&i| curvature_correlations[i].is_finite())
+            .max_by(|&a, &b| curvature_correlations[a].total_cmp(&curvature_correlations[b]).then(b.cmp(&a)));
+        if best.is_some() {
+            return best;
+        }
+    }
+    let criterion = match criterion {
+        SelectionCriterion::RefinedCurvature => SelectionCriterion::ExtremitiesOrRefinedDistortion,
+        other => other,
+    };
     let by_residual = |set: &mut dyn Iterator<Item = usize>| set.min_by(|&a, &b| residuals[a].total_cmp(&residuals[b]));
     let best = |v: &[f64]| v.iter().copied().filter(|m| m.is_finite()).fold(f64::INFINITY, f64::min);
     let best_mismatch = best(mismatches);
@@ -871,21 +901,36 @@ pub async fn match_prepared_async(
         }
         _ => vec![f64::NAN; regs.len()],
     };
+    let several = regs.len() > 1;
     let wants_distortion =
         matches!(options.selection, SelectionCriterion::DistortionExtremities | SelectionCriterion::ExtremitiesOrRefinedDistortion);
-    let probe = if regs.len() > 1 && wants_distortion { Some(DistortionProbe::new(source, target)?) } else { None };
+    let probe = if several && wants_distortion { Some(DistortionProbe::new(source, target)?) } else { None };
+    let curvatures = if several && options.selection == SelectionCriterion::RefinedCurvature {
+        Some((smoothed_mean_curvature(source, CURVATURE_SMOOTHING)?, smoothed_mean_curvature(target, CURVATURE_SMOOTHING)?))
+    } else {
+        None
+    };
     let mut bases: Option<(SpectralBasis, SpectralBasis)> = None;
     let mut distortions = vec![f64::NAN; regs.len()];
     let mut refined_distortions = vec![f64::NAN; regs.len()];
-    if let Some(probe) = &probe {
+    let mut curvature_correlations = vec![f64::NAN; regs.len()];
+    if probe.is_some() || curvatures.is_some() {
         progress.report(STAGE_SELECTION, 0.0)?;
         for (ci, r) in regs.iter().enumerate() {
-            if options.selection == SelectionCriterion::DistortionExtremities {
-                distortions[ci] = probe.of_spheres(r.src_positions(), r.tgt_positions())?;
-            } else {
-                let (sb, tb) = bases.get_or_insert_with(|| spectral_bases(src, tgt));
-                let map = refined_vertex_map(r.src_positions(), source, r.tgt_positions(), target, sb, tb, &options.zoomout)?;
-                refined_distortions[ci] = probe.of_vertex_map(&map)?;
+            match &probe {
+                Some(probe) if options.selection == SelectionCriterion::DistortionExtremities => {
+                    distortions[ci] = probe.of_spheres(r.src_positions(), r.tgt_positions())?;
+                }
+                _ => {
+                    let (sb, tb) = bases.get_or_insert_with(|| spectral_bases(src, tgt));
+                    let map = refined_vertex_map(r.src_positions(), source, r.tgt_positions(), target, sb, tb, &options.zoomout)?;
+                    if let Some(probe) = &probe {
+                        refined_distortions[ci] = probe.of_vertex_map(&map)?;
+                    }
+                    if let Some((hs, ht)) = &curvatures {
+                        curvature_correlations[ci] = signal_correlation(hs, ht, &map);
+                    }
+                }
             }
             progress.report(STAGE_SELECTION, (ci + 1) as f64 / regs.len() as f64)?;
         }
@@ -896,6 +941,7 @@ pub async fn match_prepared_async(
         mismatches: &mismatches,
         distortions: &distortions,
         refined_distortions: &refined_distortions,
+        curvature_correlations: &curvature_correlations,
         extremity_counts,
     };
     let chosen = choose_candidate(&candidate_scores, options.selection)
@@ -969,6 +1015,7 @@ pub async fn match_prepared_async(
             extremity_mismatch: mismatches[ci],
             geodesic_distortion: distortions[ci],
             refined_distortion: refined_distortions[ci],
+            curvature_correlation: curvature_correlations[ci],
             residual,
             inverted,
             finished,
@@ -1284,7 +1331,14 @@ mod tests {
         const NAN3: [f64; 3] = [f64::NAN; 3];
         // five extremities on each shape: enough for the extremities to decide
         let pick = |residuals: &[f64], mismatches: &[f64], distortions: &[f64], refined_distortions: &[f64], criterion| {
-            let scores = CandidateScores { residuals, mismatches, distortions, refined_distortions, extremity_counts: Some((5, 5)) };
+            let scores = CandidateScores {
+                residuals,
+                mismatches,
+                distortions,
+                refined_distortions,
+                curvature_correlations: &[f64::NAN; 3],
+                extremity_counts: Some((5, 5)),
+            };
             choose_candidate(&scores, criterion)
         };
         let residuals = [0.20, 0.25, 0.22];
@@ -1325,6 +1379,7 @@ mod tests {
                 mismatches: &m,
                 distortions: &NAN3,
                 refined_distortions: &[0.05, 0.12, 0.049],
+                curvature_correlations: &NAN3,
                 extremity_counts: Some(counts),
             };
             choose_candidate(&scores, ext)
@@ -1333,9 +1388,26 @@ mod tests {
         assert_eq!(few((6, 1)), Some(2));
         assert_eq!(few((3, 3)), Some(1));
         // ... but never under the other criteria, and not without a finite refined distortion
-        let scores = CandidateScores { residuals: &residuals, mismatches: &m, distortions: &NAN3, refined_distortions: &[0.05, 0.12, 0.049], extremity_counts: Some((2, 2)) };
+        let scores = CandidateScores {
+            residuals: &residuals,
+            mismatches: &m,
+            distortions: &NAN3,
+            refined_distortions: &[0.05, 0.12, 0.049],
+            curvature_correlations: &NAN3,
+            extremity_counts: Some((2, 2)),
+        };
         assert_eq!(choose_candidate(&scores, SelectionCriterion::Extremities), Some(1));
         let scores = CandidateScores { refined_distortions: &NAN3, ..scores };
         assert_eq!(choose_candidate(&scores, ext), Some(1));
+        // the curvature: the largest finite correlation, whatever the other scores say; ties to the first
+        let curv = SelectionCriterion::RefinedCurvature;
+        let with = |c: &'static [f64; 3]| CandidateScores { curvature_correlations: c, ..scores };
+        assert_eq!(choose_candidate(&with(&[0.90, 0.95, f64::NAN]), curv), Some(1));
+        assert_eq!(choose_candidate(&with(&[0.95, 0.90, 0.95]), curv), Some(0));
+        assert_eq!(choose_candidate(&with(&[-0.2, f64::NAN, -0.1]), curv), Some(2));
+        // none finite: the extremities (as ExtremitiesOrRefinedDistortion without distortions)
+        assert_eq!(choose_candidate(&with(&NAN3), curv), Some(1));
+        // never under the other criteria
+        assert_eq!(choose_candidate(&with(&[0.90, 0.95, 0.99]), SelectionCriterion::Extremities), Some(1));
     }
 }

@@ -5,7 +5,9 @@
 //! refinement; docs/registration.md section 6). On horse14 -> horse7 the extremities point to the wrong candidate
 //! (mean NGE 0.655) and the geodesic distortion of the refined maps overrides them (section 11). victoria17
 //! shows two extremities (arms along the body), too few for them to decide: there the smallest refined
-//! distortion does (section 12). Run:
+//! distortion does (section 12). The default since section 14 keeps the candidate whose refined maps carry
+//! the smoothed mean curvature best; victoria12 -> victoria17 is a pair where every earlier rule kept the
+//! half turn. Run:
 //! `cargo test --test selection -- --nocapture`.
 
 use std::path::PathBuf;
@@ -13,7 +15,7 @@ use std::path::PathBuf;
 use cubecorr::eval::GroundTruth;
 use cubecorr::evaluate::evaluate_forward;
 use cubecorr::mesh::io::{read_mesh_file, ReadOptions};
-use cubecorr::pipeline::{run, MatchOptions};
+use cubecorr::pipeline::{run, MatchOptions, SelectionCriterion};
 use cubecorr::{Progress, TriMesh};
 
 fn tosca(rel: &str) -> PathBuf {
@@ -31,10 +33,15 @@ fn load(name: &str) -> Option<TriMesh> {
 
 /// Matches `a -> b` with the defaults; returns the report and the mean NGE (`None` without the data).
 fn match_pair(a: &str, b: &str) -> Option<(cubecorr::pipeline::MatchReport, f64)> {
+    match_pair_with(a, b, &MatchOptions::default())
+}
+
+/// [`match_pair`] with other options.
+fn match_pair_with(a: &str, b: &str, options: &MatchOptions) -> Option<(cubecorr::pipeline::MatchReport, f64)> {
     let (Some(src), Some(tgt)) = (load(a), load(b)) else { return None };
     let rd = |n: &str| std::fs::read_to_string(tosca(&format!("corres/{n}.vts"))).expect("vts");
     let truth = GroundTruth::from_vts(&rd(a), &rd(b)).expect("ground truth");
-    let r = run(&src, &tgt, &MatchOptions::default(), &Progress::none()).expect("match");
+    let r = run(&src, &tgt, options, &Progress::none()).expect("match");
     let border = vec![false; r.forward.len()];
     let e = evaluate_forward(&tgt, &r.forward, &border, &truth, &Progress::none()).expect("evaluate");
     Some((r.report, e.all.mean))
@@ -73,9 +80,14 @@ fn smallest_mismatch_and_distortion(rep: &cubecorr::pipeline::MatchReport) -> (u
     (by(|c| c.extremity_mismatch), by(|c| c.refined_distortion))
 }
 
+/// The rule of docs/registration.md sections 11 and 12 (the default before section 14).
+fn extremities_or_refined_distortion() -> MatchOptions {
+    MatchOptions { selection: SelectionCriterion::ExtremitiesOrRefinedDistortion, ..MatchOptions::default() }
+}
+
 #[test]
 fn horse14_to_horse7_is_decided_by_the_refined_distortion() {
-    let Some((rep, mean)) = match_pair("horse14", "horse7") else { return };
+    let Some((rep, mean)) = match_pair_with("horse14", "horse7", &extremities_or_refined_distortion()) else { return };
     let (by_extremities, by_distortion) = smallest_mismatch_and_distortion(&rep);
     println!(
         "horse14 -> horse7: (extremity mismatch, refined distortion) {:?}, kept {}; mean NGE {mean:.4}",
@@ -92,7 +104,7 @@ fn horse14_to_horse7_is_decided_by_the_refined_distortion() {
 
 #[test]
 fn victoria1_to_victoria17_has_too_few_extremities_to_decide() {
-    let Some((rep, mean)) = match_pair("victoria1", "victoria17") else { return };
+    let Some((rep, mean)) = match_pair_with("victoria1", "victoria17", &extremities_or_refined_distortion()) else { return };
     let (by_extremities, by_distortion) = smallest_mismatch_and_distortion(&rep);
     let mut d: Vec<f64> = rep.candidates.iter().map(|c| c.refined_distortion).collect();
     d.sort_by(f64::total_cmp);
@@ -112,4 +124,25 @@ fn victoria1_to_victoria17_has_too_few_extremities_to_decide() {
     assert_ne!(by_extremities, by_distortion, "the extremities and the distortion agree: the pair no longer exercises the rule");
     assert_eq!(rep.chosen, by_distortion);
     assert!(mean < 0.1, "victoria1 -> victoria17: mean NGE {mean}");
+}
+
+#[test]
+fn victoria12_to_victoria17_is_decided_by_the_mean_curvature() {
+    // every earlier rule keeps the half turn here: residual 0.025 / 0.053, extremity mismatch 0.100 / 0.097 (a
+    // tie, decided by the residual), refined distortion 0.031 / 0.032; the curvature correlations through the
+    // refined maps are 0.894 / 0.966 (candidate_lab; mean NGE 0.517 / 0.024)
+    let Some((rep, mean)) = match_pair("victoria12", "victoria17") else { return };
+    let by = |f: fn(&cubecorr::pipeline::CandidateReport) -> f64| {
+        (0..rep.candidates.len()).max_by(|&a, &b| f(&rep.candidates[a]).total_cmp(&f(&rep.candidates[b]))).expect("candidates")
+    };
+    println!(
+        "victoria12 -> victoria17: (residual, curvature correlation) {:?}, kept {}; mean NGE {mean:.4}",
+        rep.candidates.iter().map(|c| (c.selection_score, c.curvature_correlation)).collect::<Vec<_>>(),
+        rep.chosen
+    );
+    assert!(rep.candidates.len() >= 2, "the pair no longer exercises the selection");
+    let by_residual = by(|c| -c.selection_score);
+    assert_eq!(rep.chosen, by(|c| c.curvature_correlation));
+    assert_ne!(rep.chosen, by_residual, "the residual agrees: the pair no longer exercises the curvature");
+    assert!(mean < 0.1, "victoria12 -> victoria17: mean NGE {mean}");
 }
