@@ -40,36 +40,6 @@ use cubecorr::{Progress, TriMesh};
 mod common;
 use common::{load, truth};
 
-/// Mean curvature (unit-area shape, positive where convex), smoothed by one implicit diffusion step of time
-/// `t` (unit-area units).
-fn mean_curvature(mesh: &TriMesh, t: f64) -> Vec<f64> {
-    use cubecorr::operators::{cotan_stiffness, lumped_mass, mass_matrix, MassKind};
-    let (m1, _) = mesh.normalized_unit_area();
-    let n = m1.vertex_count();
-    let s = cotan_stiffness(&m1);
-    let mass = lumped_mass(&m1);
-    let mut sx = vec![Vec3::ZERO; n];
-    for (j, col) in s.col_iter().enumerate() {
-        for (&i, &v) in col.row_indices().iter().zip(col.values()) {
-            sx[i] += v * m1.positions[j];
-        }
-    }
-    let mut normals = vec![Vec3::ZERO; n];
-    for f in &m1.faces {
-        let [a, b, c] = [m1.positions[f[0]], m1.positions[f[1]], m1.positions[f[2]]];
-        let nf = (b - a).cross(c - a);
-        for &v in f {
-            normals[v] += nf;
-        }
-    }
-    let h: Vec<f64> = (0..n).map(|i| sx[i].dot(normals[i].normalize_or_zero()) / (2.0 * mass[i])).collect();
-    let a = &mass_matrix(&m1, MassKind::Lumped) + &(s * t);
-    let chol = cubecorr::operators::SparseCholesky::new(&a).unwrap();
-    let mut rhs: Vec<f64> = (0..n).map(|i| mass[i] * h[i]).collect();
-    chol.solve_in_place(&mut rhs);
-    rhs
-}
-
 /// Area-weighted correlation of `a` and `b` (weights `w`).
 fn correlation(a: &[f64], b: &[f64], w: &[f64]) -> f64 {
     let sw: f64 = w.iter().sum();
@@ -137,8 +107,8 @@ fn main() {
         let geo_t = HeatGeodesics::new(&mt, &HeatOptions::default()).unwrap();
         let samples = farthest_point_samples(&ms, DISTORTION_SAMPLES);
         let ds = pairwise_distances(&geo_s, &samples, ms.area().sqrt()).unwrap();
-        let hs = mean_curvature(&ms, curv_t);
-        let ht = mean_curvature(&mt, curv_t);
+        let hs = cubecorr::operators::smoothed_mean_curvature(&ms, curv_t).unwrap();
+        let ht = cubecorr::operators::smoothed_mean_curvature(&mt, curv_t).unwrap();
         let ws = cubecorr::operators::lumped_mass(&ms);
         let chan: usize = std::env::var("EXT_CHANNEL").ok().and_then(|s| s.parse().ok()).unwrap_or(src.channels.len() - 1);
         let ext_r: f64 = std::env::var("EXT_R").ok().and_then(|s| s.parse().ok()).unwrap_or(EXTREMITY_RADIUS);

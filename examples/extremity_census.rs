@@ -7,6 +7,7 @@ use cubecorr::candidate_selection::{signal_extremities, EXTREMITY_RADIUS};
 use cubecorr::pipeline::{prepare, MatchOptions};
 use cubecorr::Progress;
 
+#[allow(dead_code)] // the census reads no ground truth
 mod common;
 use common::{data, load};
 

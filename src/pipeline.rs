@@ -1373,29 +1373,19 @@ mod tests {
         assert_eq!(pick(&residuals, &m, &NAN3, &[f64::NAN, 0.19, 0.1], ext), Some(1));
         assert_eq!(pick(&residuals, &m, &NAN3, &[f64::NAN, 0.21, 0.1], ext), Some(2));
         // too few extremities on either shape: the smallest refined distortion, however close
-        let few = |counts| {
-            let scores = CandidateScores {
-                residuals: &residuals,
-                mismatches: &m,
-                distortions: &NAN3,
-                refined_distortions: &[0.05, 0.12, 0.049],
-                curvature_correlations: &NAN3,
-                extremity_counts: Some(counts),
-            };
-            choose_candidate(&scores, ext)
-        };
-        assert_eq!(few((2, 5)), Some(2));
-        assert_eq!(few((6, 1)), Some(2));
-        assert_eq!(few((3, 3)), Some(1));
-        // ... but never under the other criteria, and not without a finite refined distortion
-        let scores = CandidateScores {
+        let with_counts = |counts| CandidateScores {
             residuals: &residuals,
             mismatches: &m,
             distortions: &NAN3,
             refined_distortions: &[0.05, 0.12, 0.049],
             curvature_correlations: &NAN3,
-            extremity_counts: Some((2, 2)),
+            extremity_counts: Some(counts),
         };
+        assert_eq!(choose_candidate(&with_counts((2, 5)), ext), Some(2));
+        assert_eq!(choose_candidate(&with_counts((6, 1)), ext), Some(2));
+        assert_eq!(choose_candidate(&with_counts((3, 3)), ext), Some(1));
+        // ... but never under the other criteria, and not without a finite refined distortion
+        let scores = with_counts((2, 2));
         assert_eq!(choose_candidate(&scores, SelectionCriterion::Extremities), Some(1));
         let scores = CandidateScores { refined_distortions: &NAN3, ..scores };
         assert_eq!(choose_candidate(&scores, ext), Some(1));
