@@ -110,7 +110,7 @@ pub struct MatchOptions {
     /// How registration and alignment channels are made from the HKS. Default `log_hks`.
     pub channels: ChannelKind,
     /// How the rotation candidate to finish is chosen after the selection levels ([`SelectionCriterion`]).
-    /// Default `extremities_or_refined_distortion`.
+    /// Default `refined_curvature`.
     pub selection: SelectionCriterion,
     /// Rigid corrections after the selection levels: each folds the rigid part of the kept candidate's
     /// coarse registration into its rotation (the least-squares rotations of the source and of the target
