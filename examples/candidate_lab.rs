@@ -11,7 +11,9 @@
 //! spectral residual of ZoomOut from the coarse map, without anchors and with weight 20: `zres0`, `zres20`),
 //! `ZDIST` (also the geodesic distortion `zdist` of the pipeline's refined maps from the coarse maps, their
 //! NGE `znge`, and the Pearson correlations through the refined forward map of the finest HKS channel
-//! `zdesc`, of every channel on average `zdescmean` and of the smoothed mean curvature `zcurv`), `COARSE_ONLY` (stop each candidate after the coarse levels: no final scores).
+//! `zdesc`, of every channel on average `zdescmean` and of the smoothed mean curvature `zcurv`), `COARSE_ONLY` (stop each candidate after the coarse levels: no final scores), `ORACLE` (one more candidate,
+//! last: the least-squares rotation of the source sphere's ground-truth points onto the target sphere's, with
+//! its angle to each alignment candidate).
 //!
 //! Criteria: `sym` = symmetric signal residual; `dist` = geodesic distortion: mean
 //! |d_S(a, b) - d_T(f(a), f(b))| over pairs of 64 farthest-point samples, each side normalised by the square
@@ -133,7 +135,35 @@ fn main() {
         let sa: Vec<&[f64]> = src.channels[..na].iter().map(|c| c.as_slice()).collect();
         let ta: Vec<&[f64]> = tgt.channels[..na].iter().map(|c| c.as_slice()).collect();
         let al = AlignOptions { bandwidth: opts.bandwidth, max_candidates: opts.max_candidates, ..AlignOptions::default() };
-        let cands = rotation_candidates_multi(&src.sphere, &ms.faces, &sa, &tgt.sphere, &mt.faces, &ta, &al, &Progress::none()).unwrap();
+        let mut cands = rotation_candidates_multi(&src.sphere, &ms.faces, &sa, &tgt.sphere, &mt.faces, &ta, &al, &Progress::none()).unwrap();
+        // HALF_TURNS: three more candidates, the best turned by 180 deg about each principal axis of the target
+        // sphere weighted by its finest HKS channel (`align::half_turn_candidates`, none left out)
+        if std::env::var("HALF_TURNS").is_ok() {
+            let more = cubecorr::align::half_turn_candidates(&cands[0], &cands, &tgt.sphere, &tgt.channels[tgt.channels.len() - 1], 0.0);
+            cands.extend(more);
+        }
+        // ORACLE: one more candidate, the rotation that best carries the source sphere's ground-truth points
+        // onto the target sphere's (never available to the pipeline; shows whether the alignment missed it)
+        if std::env::var("ORACLE").is_ok() {
+            let (si, ti) = gt.resolve(ms.vertex_count(), mt.vertex_count()).unwrap();
+            let a: Vec<Vec3> = si.iter().map(|&i| src.sphere[i]).collect();
+            let b: Vec<Vec3> = ti.iter().map(|&i| tgt.sphere[i]).collect();
+            let rot = cubecorr::align::least_squares_rotation(&a, &b);
+            let residual = (a.iter().zip(&b).map(|(p, q)| (rot * *p - *q).length_squared()).sum::<f64>() / a.len() as f64).sqrt();
+            for (ci, c) in cands.iter().enumerate() {
+                println!(
+                    "  oracle vs cand {ci}: {:.1} deg (oracle rms residual on the sphere {residual:.3})",
+                    cubecorr::align::rotation_angle_between(rot, c.rotation).to_degrees()
+                );
+            }
+            // the axis of the turn from the best candidate to the oracle, in the target sphere's frame, against
+            // the principal axes of the target sphere weighted by its finest HKS channel
+            let (axis, ang) = cubecorr::align::axis_angle(rot * cands[0].rotation.transpose());
+            let (vals, axes) = cubecorr::align::weighted_principal_axes(&tgt.sphere, &tgt.channels[tgt.channels.len() - 1]);
+            let cosines: Vec<String> = (0..3).map(|k| format!("{:.2} (value {:.1})", axes[k].dot(axis).abs(), vals[k])).collect();
+            println!("  turn best -> oracle {:.1} deg; |cos| to the weighted principal axes: {}", ang.to_degrees(), cosines.join(", "));
+            cands.push(cubecorr::align::RotationCandidate { rotation: rot, correlation: f64::NAN });
+        }
         let bb = mt.bounding_box().unwrap();
         println!("target extent {:?}", bb.max - bb.min);
         println!("{a} -> {b}: {} candidates (prepared in {:.1} s)", cands.len(), t0.elapsed().as_secs_f64());

@@ -90,6 +90,14 @@ pub struct MatchOptions {
     pub bandwidth: usize,
     /// Most rotation candidates registered (best kept). Default 4.
     pub max_candidates: usize,
+    /// Also register the best alignment candidate turned by 180 deg about each principal axis of the
+    /// target sphere weighted by the finest HKS channel ([`crate::align::half_turn_candidates`]; up to 3
+    /// more candidates, beyond `max_candidates`, none within 15 deg of another), for the front-to-back half
+    /// turns that the correlation does not offer. Default false: in the lab (docs/registration.md section
+    /// 15) it mended the 3 TOSCA-5k single-candidate wrong matches and changed none of 13 sampled right ones,
+    /// but it registers up to 4 times as many candidates on every pair (cat-01 -> 05 would lose the 5 s
+    /// target), and no full run has measured it yet.
+    pub half_turns: bool,
     /// Horn-Schunck alpha per level, coarse to fine (the last value repeats); empty = `alpha` at every
     /// level. Default empty.
     pub alpha_per_level: Vec<f32>,
@@ -172,6 +180,7 @@ impl Default for MatchOptions {
             align_channels: 3,
             bandwidth: al.bandwidth,
             max_candidates: al.max_candidates,
+            half_turns: false,
             alpha_per_level: Vec::new(),
             max_step: 3.0,
             symmetric: reg.symmetric,
@@ -846,7 +855,7 @@ pub async fn match_prepared_async(
     let tgt_align: Vec<&[f64]> = tgt.channels[..na].iter().map(|c| c.as_slice()).collect();
     let align_opts =
         AlignOptions { bandwidth: options.bandwidth, max_candidates: options.max_candidates, ..AlignOptions::default() };
-    let candidates = align::rotation_candidates_multi(
+    let mut candidates = align::rotation_candidates_multi(
         &src.sphere,
         &source.faces,
         &src_align,
@@ -856,6 +865,12 @@ pub async fn match_prepared_async(
         &align_opts,
         progress,
     )?;
+    if options.half_turns {
+        if let (Some(best), Some(signal)) = (candidates.first().copied(), tgt.channels.last()) {
+            let more = align::half_turn_candidates(&best, &candidates, &tgt.sphere, signal, align_opts.min_separation_degrees);
+            candidates.extend(more);
+        }
+    }
     timer.mark("rotational alignment");
 
     let reg_opts = options.registration_options();

@@ -146,3 +146,20 @@ fn victoria12_to_victoria17_is_decided_by_the_mean_curvature() {
     assert_ne!(rep.chosen, by_residual, "the residual agrees: the pair no longer exercises the curvature");
     assert!(mean < 0.1, "victoria12 -> victoria17: mean NGE {mean}");
 }
+
+#[test]
+fn victoria1_to_victoria7_is_mended_by_half_turn_candidates() {
+    // the alignment offers one rotation, 180 deg from the one that best carries the ground truth (mean NGE
+    // 0.52 at the defaults); its half turn about the target's HKS-weighted long axis is the right one, and
+    // the curvature correlation through the refined maps prefers it (candidate_lab: 0.951 against 0.906)
+    let options = MatchOptions { half_turns: true, ..MatchOptions::default() };
+    let Some((rep, mean)) = match_pair_with("victoria1", "victoria7", &options) else { return };
+    println!(
+        "victoria1 -> victoria7 with half turns: (correlation, curvature correlation) {:?}, kept {}; mean NGE {mean:.4}",
+        rep.candidates.iter().map(|c| (c.candidate.correlation, c.curvature_correlation)).collect::<Vec<_>>(),
+        rep.chosen
+    );
+    assert!(rep.candidates.len() >= 2, "no half turn was added");
+    assert!(rep.candidates[rep.chosen].candidate.correlation.is_nan(), "the kept candidate is not a half turn");
+    assert!(mean < 0.1, "victoria1 -> victoria7: mean NGE {mean}");
+}

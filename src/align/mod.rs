@@ -25,6 +25,7 @@
 //! P. J. Kostelec, D. N. Rockmore, "FFTs on the rotation group", J. Fourier Anal. Appl. 14 (2008);
 //! J. R. Driscoll, D. M. Healy, Adv. Appl. Math. 15 (1994); Lee & Kazhdan, CGF 38(5) 2019 (stage defaults).
 
+pub mod half_turns;
 pub mod least_squares;
 pub mod refine;
 pub mod sampling;
@@ -32,6 +33,7 @@ pub mod so3_correlation;
 pub mod spherical_harmonics;
 pub mod wigner;
 
+pub use half_turns::{half_turn, half_turn_candidates, weighted_principal_axes};
 pub use least_squares::least_squares_rotation;
 
 pub use sampling::sample_equiangular;
