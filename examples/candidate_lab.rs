@@ -13,7 +13,8 @@
 //! NGE `znge`, and the Pearson correlations through the refined forward map of the finest HKS channel
 //! `zdesc`, of every channel on average `zdescmean` and of the smoothed mean curvature `zcurv`), `COARSE_ONLY` (stop each candidate after the coarse levels: no final scores), `ORACLE` (one more candidate,
 //! last: the least-squares rotation of the source sphere's ground-truth points onto the target sphere's, with
-//! its angle to each alignment candidate).
+//! its angle to each alignment candidate), `HALF_TURNS` (three more candidates, before the oracle: the best
+//! turned by 180 deg about the target's HKS-weighted principal axes, `align::half_turn_candidates`).
 //!
 //! Criteria: `sym` = symmetric signal residual; `dist` = geodesic distortion: mean
 //! |d_S(a, b) - d_T(f(a), f(b))| over pairs of 64 farthest-point samples, each side normalised by the square
