@@ -93,10 +93,10 @@ pub struct MatchOptions {
     /// Also register the best alignment candidate turned by 180 deg about each principal axis of the
     /// target sphere weighted by the finest HKS channel ([`crate::align::half_turn_candidates`]; up to 3
     /// more candidates, beyond `max_candidates`, none within 15 deg of another), for the front-to-back half
-    /// turns that the correlation does not offer. Default false: in the lab (docs/registration.md section
-    /// 15) it mended the 3 TOSCA-5k single-candidate wrong matches and changed none of 13 sampled right ones,
-    /// but it registers up to 4 times as many candidates on every pair (cat-01 -> 05 would lose the 5 s
-    /// target), and no full run has measured it yet.
+    /// turns that the correlation does not offer. Default false: on TOSCA-5k it mended the 3 wrong matches
+    /// with a single alignment candidate (all 273 pairs 0.034 -> 0.029 mean NGE, none worse by more than
+    /// 0.002; docs/bench.md, docs/registration.md section 15), but it registers about 4 times as many
+    /// candidates on every pair (cat-01 -> 05 13.3 s instead of about 6 s), and Sumner is not measured yet.
     pub half_turns: bool,
     /// Horn-Schunck alpha per level, coarse to fine (the last value repeats); empty = `alpha` at every
     /// level. Default empty.
