@@ -27,7 +27,7 @@ use std::time::Instant;
 
 use cubecorr::align::{rotation_candidates_multi, AlignOptions};
 use cubecorr::candidate_selection::{
-    extremity_mismatch, farthest_point_samples, geodesic_distortion, pairwise_distances, signal_extremities, vertex_map_distortion,
+    extremity_mismatch, farthest_point_samples, geodesic_distortion, pairwise_distances, signal_correlation, signal_extremities, vertex_map_distortion,
     DISTORTION_SAMPLES,
     EXTREMITY_RADIUS,
 };
@@ -213,22 +213,13 @@ fn main() {
                 line += &format!(" zdist {zd:.4} znge {:.4}", cubecorr::eval::summarize(&e.errors).mean);
                 // agreement of per-vertex signals through the refined map: Pearson correlation of the finest
                 // HKS channel and of the smoothed mean curvature (source vertex against its image)
-                let pearson = |a: &[f64], b: &[f64]| {
-                    let n = a.len() as f64;
-                    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-                    let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
-                    let va: f64 = a.iter().map(|x| (x - ma) * (x - ma)).sum();
-                    let vb: f64 = b.iter().map(|y| (y - mb) * (y - mb)).sum();
-                    cov / (va * vb).sqrt()
-                };
-                let through = |t: &[f64]| -> Vec<f64> { map.iter().map(|&j| t[j]).collect() };
                 let descs: Vec<f64> =
-                    (0..src.channels.len()).map(|c| pearson(&src.channels[c], &through(&tgt.channels[c]))).collect();
+                    (0..src.channels.len()).map(|c| signal_correlation(&src.channels[c], &tgt.channels[c], &map)).collect();
                 line += &format!(
                     " zdesc {:.4} zdescmean {:.4} zcurv {:.4}",
                     descs[descs.len() - 1],
                     descs.iter().sum::<f64>() / descs.len() as f64,
-                    pearson(&hs, &through(&ht))
+                    signal_correlation(&hs, &ht, &map)
                 );
             }
             if std::env::var("COARSE_ONLY").is_ok() {
