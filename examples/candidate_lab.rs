@@ -19,7 +19,8 @@
 //! Criteria: `sym` = symmetric signal residual; `dist` = geodesic distortion: mean
 //! |d_S(a, b) - d_T(f(a), f(b))| over pairs of 64 farthest-point samples, each side normalised by the square
 //! root of its area (f = nearest vertex on the registered target sphere; the pipeline's
-//! `candidate_selection::geodesic_distortion`); `curv` = area-weighted
+//! `candidate_selection::geodesic_distortion`); `rigid curv` = the pipeline's half-turn gate
+//! (`candidate_selection::rigid_signal_correlation` of the smoothed mean curvature, before registration); `curv` = area-weighted
 //! correlation of the smoothed mean curvature with the target's pulled back through the map; `ext` = the
 //! pipeline's extremity mismatch (`candidate_selection::extremity_mismatch`).
 
@@ -27,7 +28,7 @@ use std::time::Instant;
 
 use cubecorr::align::{rotation_candidates_multi, AlignOptions};
 use cubecorr::candidate_selection::{
-    extremity_mismatch, farthest_point_samples, geodesic_distortion, pairwise_distances, signal_correlation, signal_extremities, vertex_map_distortion,
+    extremity_mismatch, farthest_point_samples, rigid_signal_correlation, geodesic_distortion, pairwise_distances, signal_correlation, signal_extremities, vertex_map_distortion,
     DISTORTION_SAMPLES,
     EXTREMITY_RADIUS,
 };
@@ -172,6 +173,7 @@ fn main() {
             continue;
         }
         let reg_opts = opts.registration_options();
+        let tgt_sphere = MeshLocator::new(&tgt.sphere, &mt.faces);
         for (ci, c) in cands.iter().enumerate() {
             let rotated: Vec<Vec3> = src.sphere.iter().map(|p| (c.rotation * *p).normalize()).collect();
             let mut r = Registrar::new(&rotated, &ms.faces, &src.channels, &tgt.sphere, &mt.faces, &tgt.channels, &reg_opts).unwrap();
@@ -183,6 +185,7 @@ fn main() {
                 cubecorr::align::axis_angle(c.rotation).1.to_degrees(),
                 c.correlation
             );
+            line += &format!(" | rigid curv {:.3}", rigid_signal_correlation(&src.sphere, c.rotation, &tgt_sphere, &hs, &ht));
             for _ in 0..opts.selection_levels {
                 r.run_level(&Progress::none()).unwrap();
             }

@@ -19,6 +19,7 @@
 use crate::error::Result;
 use crate::eval::HeatGeodesics;
 use crate::math::{Real, Vec3};
+use crate::nearest_point::MeshLocator;
 use crate::TriMesh;
 
 /// Radius, in units of sqrt(mesh area), within which an extremity is the largest signal value (0.25).
@@ -264,6 +265,24 @@ pub fn signal_correlation(source_signal: &[Real], target_signal: &[Real], map: &
     }
 }
 
+/// [`signal_correlation`] through the nearest-vertex map of the rigidly rotated source sphere onto the target
+/// sphere, before any registration: source vertex `i` maps to the target vertex nearest to
+/// `rotation * source_sphere[i]` (`target_sphere` locates on the target's sphere map; `source_sphere` is the
+/// source's, #Vs unit vectors). In `[-1, 1]`, `NaN` when either signal is constant over the pairs. Cost: one
+/// nearest-vertex query per source vertex.
+///
+/// The pipeline uses it as a cheap gate for half-turn candidates ([`crate::pipeline::MatchOptions::half_turn_margin`]).
+pub fn rigid_signal_correlation(
+    source_sphere: &[Vec3],
+    rotation: crate::math::Mat3,
+    target_sphere: &MeshLocator,
+    source_signal: &[Real],
+    target_signal: &[Real],
+) -> Real {
+    let map: Vec<usize> = source_sphere.iter().map(|p| target_sphere.nearest_vertex((rotation * *p).normalize())).collect();
+    signal_correlation(source_signal, target_signal, &map)
+}
+
 /// Mean over ordered pairs `i != j` of `|source_distances[i][j] - d_T(images[i], images[j]) / target_scale|`
 /// (`NaN` for fewer than two samples).
 fn distortion_of_images(source_distances: &[Vec<Real>], images: &[usize], target: &HeatGeodesics, target_scale: Real) -> Result<Real> {
@@ -339,5 +358,24 @@ mod tests {
         let wrong = extremity_mismatch(&mesh, &turned, &ext, &mesh, &sphere, &ext);
         assert!(wrong > 0.2, "{wrong}");
         assert!(extremity_mismatch(&mesh, &sphere, &[], &mesh, &sphere, &ext).is_nan());
+    }
+
+    #[test]
+    fn rigid_correlation_is_one_for_the_identity_and_negative_for_a_half_turn() {
+        let mesh = icosphere(3);
+        let sphere: Vec<Vec3> = mesh.positions.iter().map(|p| p.normalize()).collect();
+        let locator = MeshLocator::new(&sphere, &mesh.faces);
+        let signal: Vec<f64> = sphere.iter().map(|p| p.z + 0.5 * p.x).collect();
+        let same = rigid_signal_correlation(&sphere, crate::math::Mat3::IDENTITY, &locator, &signal, &signal);
+        assert!((same - 1.0).abs() < 1e-12, "{same}");
+        // the half turn about y carries z onto -z and x onto -x
+        let turn = crate::align::half_turn(Vec3::Y);
+        let turned = rigid_signal_correlation(&sphere, turn, &locator, &signal, &signal);
+        assert!(turned < -0.99, "{turned}");
+        // a quarter turn about z keeps the z part only: correlation 1 / (1 + 0.25) = 0.8
+        let quarter = crate::math::Mat3::from_rotation_z(std::f64::consts::FRAC_PI_2);
+        let part = rigid_signal_correlation(&sphere, quarter, &locator, &signal, &signal);
+        assert!((part - 0.8).abs() < 0.05, "{part}");
+        assert!(rigid_signal_correlation(&sphere, turn, &locator, &vec![1.0; sphere.len()], &signal).is_nan());
     }
 }

@@ -14,7 +14,7 @@ use std::task::{Context, Poll, Waker};
 use serde::{Deserialize, Serialize};
 
 use crate::align::{self, AlignOptions, RotationCandidate};
-use crate::candidate_selection::{extremity_mismatch, signal_correlation, signal_extremities, DistortionProbe, EXTREMITY_RADIUS};
+use crate::candidate_selection::{extremity_mismatch, rigid_signal_correlation, signal_correlation, signal_extremities, DistortionProbe, EXTREMITY_RADIUS};
 use crate::clock::StageTimer;
 use crate::hks::{HksOptions, HksSolver};
 use crate::landmarks::{geodesic_channels, matched_extremities};
@@ -93,11 +93,20 @@ pub struct MatchOptions {
     /// Also register the best alignment candidate turned by 180 deg about each principal axis of the
     /// target sphere weighted by the finest HKS channel ([`crate::align::half_turn_candidates`]; up to 3
     /// more candidates, beyond `max_candidates`, none within 15 deg of another), for the front-to-back half
-    /// turns that the correlation does not offer. Default false: on TOSCA-5k it mended the 3 wrong matches
-    /// with a single alignment candidate (all 273 pairs 0.034 -> 0.029 mean NGE, none worse by more than
-    /// 0.002; docs/bench.md, docs/registration.md section 15), but it registers about 4 times as many
-    /// candidates on every pair (cat-01 -> 05 13.3 s instead of about 6 s), and Sumner is not measured yet.
+    /// turns that the correlation does not offer, each only if it passes the gate
+    /// [`MatchOptions::half_turn_margin`]. Default true: on TOSCA-5k it mends the 3 wrong matches with a
+    /// single alignment candidate (all 273 pairs 0.034 -> 0.029 mean NGE, none worse by more than 0.002;
+    /// docs/bench.md, docs/registration.md sections 15-16); with the gate it registers 2.0 candidates per
+    /// pair instead of 1.5 without half turns (4.3 ungated), none more on cat-01 -> cat-05.
     pub half_turns: bool,
+    /// Gate of the half turns ([`MatchOptions::half_turns`]), dimensionless: a half turn is registered only
+    /// when its rigid curvature correlation ([`crate::candidate_selection::rigid_signal_correlation`] of the
+    /// smoothed mean curvature, before any registration) is at least the best alignment candidate's minus
+    /// this margin; the others are dropped unregistered (counted in [`MatchReport::half_turns_dropped`]).
+    /// Correlations lie in `[-1, 1]`, so 2 or more keeps every half turn. Default 0.25 (measured in
+    /// docs/registration.md section 16: the half turns that mend wrong matches were 0.115-0.158 below the
+    /// best, those of cat-01 -> cat-05 0.57-0.80 below).
+    pub half_turn_margin: f64,
     /// Horn-Schunck alpha per level, coarse to fine (the last value repeats); empty = `alpha` at every
     /// level. Default empty.
     pub alpha_per_level: Vec<f32>,
@@ -180,7 +189,8 @@ impl Default for MatchOptions {
             align_channels: 3,
             bandwidth: al.bandwidth,
             max_candidates: al.max_candidates,
-            half_turns: false,
+            half_turns: true,
+            half_turn_margin: 0.25,
             alpha_per_level: Vec::new(),
             max_step: 3.0,
             symmetric: reg.symmetric,
@@ -238,6 +248,9 @@ impl MatchOptions {
         }
         if self.max_candidates == 0 {
             return bad("max_candidates", "must be at least 1".into());
+        }
+        if !(self.half_turn_margin.is_finite() && self.half_turn_margin >= 0.0) {
+            return bad("half_turn_margin", format!("must be finite and >= 0, got {}", self.half_turn_margin));
         }
         if self.alpha_per_level.iter().any(|a| !(a.is_finite() && *a > 0.0)) {
             return bad("alpha_per_level", "every value must be positive".into());
@@ -321,6 +334,10 @@ pub struct CandidateReport {
     /// `[-1, 1]`, larger is better; `NaN` unless [`SelectionCriterion::RefinedCurvature`] chose among several
     /// candidates).
     pub curvature_correlation: f64,
+    /// Correlation of the smoothed mean curvature through the rigidly rotated sphere maps, before
+    /// registration ([`crate::candidate_selection::rigid_signal_correlation`], in `[-1, 1]`; `NaN` unless
+    /// half turns were offered: then set on the best alignment candidate and on each half turn kept).
+    pub rigid_curvature_correlation: f64,
     /// One-sided residual (source against target) where this candidate's registration stopped (smaller is
     /// better).
     pub residual: f64,
@@ -358,6 +375,9 @@ pub struct MatchReport {
     pub sphere: [SphereDiagnostics; 2],
     /// Every registered candidate, in alignment order (best correlation first).
     pub candidates: Vec<CandidateReport>,
+    /// Half turns ([`MatchOptions::half_turns`]) dropped by the gate [`MatchOptions::half_turn_margin`]
+    /// before registration (0 when off).
+    pub half_turns_dropped: usize,
     /// Index into `candidates` of the one kept.
     pub chosen: usize,
     /// The kept rotation (row-major), mapping the source sphere onto the target sphere: the chosen
@@ -865,10 +885,37 @@ pub async fn match_prepared_async(
         &align_opts,
         progress,
     )?;
+    // smoothed mean curvatures of both shapes, computed once when the half-turn gate or the selection needs them
+    let mut curvatures: Option<(Vec<f64>, Vec<f64>)> = None;
+    let curvatures_of = || -> Result<(Vec<f64>, Vec<f64>)> {
+        Ok((smoothed_mean_curvature(source, CURVATURE_SMOOTHING)?, smoothed_mean_curvature(target, CURVATURE_SMOOTHING)?))
+    };
+    let mut rigid_curvature = vec![f64::NAN; candidates.len()];
+    let mut half_turns_dropped = 0;
     if options.half_turns {
         if let (Some(best), Some(signal)) = (candidates.first().copied(), tgt.channels.last()) {
             let more = align::half_turn_candidates(&best, &candidates, &tgt.sphere, signal, align_opts.min_separation_degrees);
-            candidates.extend(more);
+            if !more.is_empty() {
+                let (hs, ht) = match curvatures.take() {
+                    Some(c) => c,
+                    None => curvatures_of()?,
+                };
+                let locator = MeshLocator::try_new(&tgt.sphere, &target.faces)?;
+                let rigid = |r: Mat3| rigid_signal_correlation(&src.sphere, r, &locator, &hs, &ht);
+                rigid_curvature[0] = rigid(best.rotation);
+                // NaN (a constant curvature) drops every half turn: nothing tells them apart
+                let floor = rigid_curvature[0] - options.half_turn_margin;
+                for c in more {
+                    let k = rigid(c.rotation);
+                    if k >= floor {
+                        candidates.push(c);
+                        rigid_curvature.push(k);
+                    } else {
+                        half_turns_dropped += 1;
+                    }
+                }
+                curvatures = Some((hs, ht));
+            }
         }
     }
     timer.mark("rotational alignment");
@@ -921,7 +968,10 @@ pub async fn match_prepared_async(
         matches!(options.selection, SelectionCriterion::DistortionExtremities | SelectionCriterion::ExtremitiesOrRefinedDistortion);
     let probe = if several && wants_distortion { Some(DistortionProbe::new(source, target)?) } else { None };
     let curvatures = if several && options.selection == SelectionCriterion::RefinedCurvature {
-        Some((smoothed_mean_curvature(source, CURVATURE_SMOOTHING)?, smoothed_mean_curvature(target, CURVATURE_SMOOTHING)?))
+        Some(match curvatures.take() {
+            Some(c) => c,
+            None => curvatures_of()?,
+        })
     } else {
         None
     };
@@ -1031,6 +1081,7 @@ pub async fn match_prepared_async(
             geodesic_distortion: distortions[ci],
             refined_distortion: refined_distortions[ci],
             curvature_correlation: curvature_correlations[ci],
+            rigid_curvature_correlation: rigid_curvature[ci],
             residual,
             inverted,
             finished,
@@ -1079,6 +1130,7 @@ pub async fn match_prepared_async(
         sizes: [(source.vertex_count(), source.face_count()), (target.vertex_count(), target.face_count())],
         stage_seconds,
         sphere: [src.sphere_diagnostics.clone(), tgt.sphere_diagnostics.clone()],
+        half_turns_dropped,
         chosen,
         rotation: rows(rotation),
         realign_degrees,

@@ -7,7 +7,9 @@
 //! shows two extremities (arms along the body), too few for them to decide: there the smallest refined
 //! distortion does (section 12). The default since section 14 keeps the candidate whose refined maps carry
 //! the smoothed mean curvature best; victoria12 -> victoria17 is a pair where every earlier rule kept the
-//! half turn. Run:
+//! half turn. victoria1 -> victoria7 has a single alignment candidate, the wrong one: the half turns
+//! (`MatchOptions::half_turns`, section 15) mend it, and their gate (section 16) registers none on cat0 ->
+//! cat1. Run:
 //! `cargo test --test selection -- --nocapture`.
 
 use std::path::PathBuf;
@@ -150,16 +152,42 @@ fn victoria12_to_victoria17_is_decided_by_the_mean_curvature() {
 #[test]
 fn victoria1_to_victoria7_is_mended_by_half_turn_candidates() {
     // the alignment offers one rotation, 180 deg from the one that best carries the ground truth (mean NGE
-    // 0.52 at the defaults); its half turn about the target's HKS-weighted long axis is the right one, and
-    // the curvature correlation through the refined maps prefers it (candidate_lab: 0.951 against 0.906)
-    let options = MatchOptions { half_turns: true, ..MatchOptions::default() };
-    let Some((rep, mean)) = match_pair_with("victoria1", "victoria7", &options) else { return };
+    // 0.52 without half turns); its half turn about the target's HKS-weighted long axis is the right one,
+    // passes the gate (rigid curvature correlation 0.115 below the best's; docs/registration.md section 16),
+    // and the curvature correlation through the refined maps prefers it (candidate_lab: 0.951 against 0.906)
+    let Some((rep, mean)) = match_pair("victoria1", "victoria7") else { return };
     println!(
-        "victoria1 -> victoria7 with half turns: (correlation, curvature correlation) {:?}, kept {}; mean NGE {mean:.4}",
-        rep.candidates.iter().map(|c| (c.candidate.correlation, c.curvature_correlation)).collect::<Vec<_>>(),
+        "victoria1 -> victoria7: (correlation, rigid curvature, refined curvature) {:?}, {} dropped, kept {}; mean NGE {mean:.4}",
+        rep.candidates.iter().map(|c| (c.candidate.correlation, c.rigid_curvature_correlation, c.curvature_correlation)).collect::<Vec<_>>(),
+        rep.half_turns_dropped,
         rep.chosen
     );
     assert!(rep.candidates.len() >= 2, "no half turn was added");
+    let floor = rep.candidates[0].rigid_curvature_correlation - rep.options.half_turn_margin;
+    let half_turns = rep.candidates.iter().filter(|c| c.candidate.correlation.is_nan());
+    assert!(half_turns.clone().count() >= 1 && half_turns.clone().all(|c| c.rigid_curvature_correlation >= floor), "a half turn under the gate was registered");
     assert!(rep.candidates[rep.chosen].candidate.correlation.is_nan(), "the kept candidate is not a half turn");
     assert!(mean < 0.1, "victoria1 -> victoria7: mean NGE {mean}");
+    // without half turns the single candidate is the wrong match
+    let off = MatchOptions { half_turns: false, ..MatchOptions::default() };
+    let Some((rep_off, mean_off)) = match_pair_with("victoria1", "victoria7", &off) else { return };
+    assert_eq!(rep_off.candidates.len(), 1);
+    assert!(mean_off > 0.3, "victoria1 -> victoria7 no longer needs the half turns: mean NGE {mean_off}");
+}
+
+#[test]
+fn the_gate_drops_half_turns_far_below_the_best() {
+    // cat0 -> cat1: one alignment candidate, right (mean NGE 0.019); its half turns correlate the smoothed mean
+    // curvature 0.46-0.68 worse than it before registration, beyond the margin of 0.25, so none is
+    // registered and the pair costs what it cost without half turns
+    let Some((rep, mean)) = match_pair("cat0", "cat1") else { return };
+    println!("cat0 -> cat1: {} candidates, {} half turns dropped; mean NGE {mean:.4}", rep.candidates.len(), rep.half_turns_dropped);
+    assert_eq!(rep.half_turns_dropped, 3);
+    assert_eq!(rep.candidates.len(), 1);
+    assert!(rep.candidates[0].rigid_curvature_correlation > 0.3, "{}", rep.candidates[0].rigid_curvature_correlation);
+    assert!(mean < 0.05, "cat0 -> cat1: mean NGE {mean}");
+    // a margin of 2 keeps every half turn (correlations lie in [-1, 1])
+    let all = MatchOptions { half_turn_margin: 2.0, ..MatchOptions::default() };
+    let Some((rep_all, _)) = match_pair_with("cat0", "cat1", &all) else { return };
+    assert_eq!((rep_all.candidates.len(), rep_all.half_turns_dropped), (4, 0));
 }

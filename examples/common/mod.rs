@@ -28,7 +28,8 @@ pub fn load(name: &str) -> TriMesh {
 }
 
 /// The ground truth of a pair: the identity for Sumner and generated names (same connectivity), the
-/// `.vts` files for TOSCA.
+/// `.vts` files for TOSCA. (Not every laboratory reads the ground truth.)
+#[allow(dead_code)]
 pub fn truth(a: &str, b: &str) -> GroundTruth {
     if a.contains('-') {
         return GroundTruth::Identity;

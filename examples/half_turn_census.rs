@@ -1,0 +1,101 @@
+//! Half-turn census: for every pair of a set, the pipeline's half-turn gate before any registration, to
+//! choose `MatchOptions::half_turn_margin` and to see how many half turns each margin sends to registration.
+//!
+//! `cargo run --release --example half_turn_census` with `SET` = `tosca` (the TOSCA-5k test pairs),
+//! `sumner` (every ordered pair of poses 01-09 of the cat and of the lion) or `all` (default), or `PAIRS`
+//! (comma-separated `a:b` names as in `candidate_lab`). `MATCH` (JSON `MatchOptions`, default `{}`).
+//!
+//! Per pair: the number of alignment candidates, the rigid curvature correlation
+//! (`candidate_selection::rigid_signal_correlation` of the smoothed mean curvature) of the best candidate,
+//! and of each half turn (`align::half_turn_candidates`) its drop below the best. At the end, per margin,
+//! the pairs with at least one half turn kept and the half turns kept in all.
+
+use std::collections::HashMap;
+
+use cubecorr::align::{half_turn_candidates, rotation_candidates_multi, AlignOptions};
+use cubecorr::candidate_selection::rigid_signal_correlation;
+use cubecorr::nearest_point::MeshLocator;
+use cubecorr::operators::{smoothed_mean_curvature, CURVATURE_SMOOTHING};
+use cubecorr::pipeline::{prepare, MatchOptions, PreparedShape};
+use cubecorr::Progress;
+
+mod common;
+use common::{data, load};
+
+/// The pairs of `SET` (or `PAIRS`).
+fn pairs() -> Vec<(String, String)> {
+    if let Ok(p) = std::env::var("PAIRS") {
+        return p.split(',').map(|s| s.split_once(':').expect("a:b")).map(|(a, b)| (a.to_string(), b.to_string())).collect();
+    }
+    let set = std::env::var("SET").unwrap_or_else(|_| "all".into());
+    let mut out = Vec::new();
+    if set == "tosca" || set == "all" {
+        let list = std::fs::read_to_string(data("tosca5k/test_pairs.txt")).expect("test_pairs.txt");
+        for line in list.lines() {
+            let w: Vec<&str> = line.split_whitespace().collect();
+            if w.len() == 2 {
+                out.push((w[0].to_string(), w[1].to_string()));
+            }
+        }
+    }
+    if set == "sumner" || set == "all" {
+        for animal in ["cat", "lion"] {
+            for a in 1..=9 {
+                for b in 1..=9 {
+                    if a != b {
+                        out.push((format!("{animal}-{a:02}"), format!("{animal}-{b:02}")));
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+fn main() {
+    let opts = MatchOptions::from_json(&std::env::var("MATCH").unwrap_or_else(|_| "{}".into())).unwrap();
+    let mut shapes: HashMap<String, Option<(PreparedShape, Vec<f64>)>> = HashMap::new();
+    let margins = [0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 2.0];
+    let (mut pairs_kept, mut turns_kept) = (vec![0usize; margins.len()], vec![0usize; margins.len()]);
+    let mut counted = 0usize;
+    for (a, b) in pairs() {
+        for name in [&a, &b] {
+            shapes.entry(name.clone()).or_insert_with(|| {
+                let mesh = load(name);
+                match prepare(&mesh, &opts, &Progress::none()) {
+                    Ok(p) => {
+                        let h = smoothed_mean_curvature(&p.mesh, CURVATURE_SMOOTHING).unwrap();
+                        Some((p, h))
+                    }
+                    Err(e) => {
+                        println!("{name}: skipped ({e})");
+                        None
+                    }
+                }
+            });
+        }
+        let (Some((src, hs)), Some((tgt, ht))) = (&shapes[&a], &shapes[&b]) else { continue };
+        let na = opts.align_channels.min(src.channels.len());
+        let sa: Vec<&[f64]> = src.channels[..na].iter().map(|c| c.as_slice()).collect();
+        let ta: Vec<&[f64]> = tgt.channels[..na].iter().map(|c| c.as_slice()).collect();
+        let al = AlignOptions { bandwidth: opts.bandwidth, max_candidates: opts.max_candidates, ..AlignOptions::default() };
+        let cands =
+            rotation_candidates_multi(&src.sphere, &src.mesh.faces, &sa, &tgt.sphere, &tgt.mesh.faces, &ta, &al, &Progress::none()).unwrap();
+        let turns = half_turn_candidates(&cands[0], &cands, &tgt.sphere, tgt.channels.last().unwrap(), al.min_separation_degrees);
+        let locator = MeshLocator::new(&tgt.sphere, &tgt.mesh.faces);
+        let best = rigid_signal_correlation(&src.sphere, cands[0].rotation, &locator, hs, ht);
+        let drops: Vec<f64> = turns.iter().map(|t| best - rigid_signal_correlation(&src.sphere, t.rotation, &locator, hs, ht)).collect();
+        let shown: Vec<String> = drops.iter().map(|d| format!("{d:.3}")).collect();
+        println!("{a} -> {b}: {} candidates, best rigid curv {best:.3}, half-turn drops [{}]", cands.len(), shown.join(", "));
+        counted += 1;
+        for (m, margin) in margins.iter().enumerate() {
+            let kept = drops.iter().filter(|d| **d <= *margin).count();
+            turns_kept[m] += kept;
+            pairs_kept[m] += usize::from(kept > 0);
+        }
+    }
+    println!("{counted} pairs");
+    for (m, margin) in margins.iter().enumerate() {
+        println!("margin {margin}: {} pairs with a half turn kept, {} half turns kept", pairs_kept[m], turns_kept[m]);
+    }
+}
