@@ -338,6 +338,9 @@ pub struct CandidateReport {
     /// registration ([`crate::candidate_selection::rigid_signal_correlation`], in `[-1, 1]`; `NaN` unless
     /// half turns were offered: then set on the best alignment candidate and on each half turn kept).
     pub rigid_curvature_correlation: f64,
+    /// Whether the candidate is a half turn of the best alignment candidate ([`MatchOptions::half_turns`]),
+    /// not a peak of the alignment's correlation.
+    pub half_turn: bool,
     /// One-sided residual (source against target) where this candidate's registration stopped (smaller is
     /// better).
     pub residual: f64,
@@ -891,6 +894,7 @@ pub async fn match_prepared_async(
         Ok((smoothed_mean_curvature(source, CURVATURE_SMOOTHING)?, smoothed_mean_curvature(target, CURVATURE_SMOOTHING)?))
     };
     let mut rigid_curvature = vec![f64::NAN; candidates.len()];
+    let mut is_half_turn = vec![false; candidates.len()];
     let mut half_turns_dropped = 0;
     if options.half_turns {
         if let (Some(best), Some(signal)) = (candidates.first().copied(), tgt.channels.last()) {
@@ -910,6 +914,7 @@ pub async fn match_prepared_async(
                     if k >= floor {
                         candidates.push(c);
                         rigid_curvature.push(k);
+                        is_half_turn.push(true);
                     } else {
                         half_turns_dropped += 1;
                     }
@@ -1082,6 +1087,7 @@ pub async fn match_prepared_async(
             refined_distortion: refined_distortions[ci],
             curvature_correlation: curvature_correlations[ci],
             rigid_curvature_correlation: rigid_curvature[ci],
+            half_turn: is_half_turn[ci],
             residual,
             inverted,
             finished,

@@ -164,9 +164,9 @@ fn victoria1_to_victoria7_is_mended_by_half_turn_candidates() {
     );
     assert!(rep.candidates.len() >= 2, "no half turn was added");
     let floor = rep.candidates[0].rigid_curvature_correlation - rep.options.half_turn_margin;
-    let half_turns = rep.candidates.iter().filter(|c| c.candidate.correlation.is_nan());
+    let half_turns = rep.candidates.iter().filter(|c| c.half_turn);
     assert!(half_turns.clone().count() >= 1 && half_turns.clone().all(|c| c.rigid_curvature_correlation >= floor), "a half turn under the gate was registered");
-    assert!(rep.candidates[rep.chosen].candidate.correlation.is_nan(), "the kept candidate is not a half turn");
+    assert!(rep.candidates[rep.chosen].half_turn, "the kept candidate is not a half turn");
     assert!(mean < 0.1, "victoria1 -> victoria7: mean NGE {mean}");
     // without half turns the single candidate is the wrong match
     let off = MatchOptions { half_turns: false, ..MatchOptions::default() };
