@@ -9,6 +9,13 @@
 //! (`candidate_selection::rigid_signal_correlation` of the smoothed mean curvature) of the best candidate,
 //! and of each half turn (`align::half_turn_candidates`) its drop below the best. At the end, per margin,
 //! the pairs with at least one half turn kept and the half turns kept in all.
+//!
+//! `COARSE=1`: also, on every pair where a half turn passes the gate (`MatchOptions::half_turn_margin`),
+//! every candidate (the alignment's and the kept half turns) registered on the selection levels as the
+//! pipeline does, with the curvature correlation through the coarse maps' nearest vertices (`coarse`, its
+//! drop below the largest) and through the refined maps (`refined`, the pipeline's selection score; the
+//! largest is the candidate the pipeline keeps). At the end, per margin of a second gate after the coarse
+//! levels: the half turns it would leave out, and the pairs whose kept candidate it would leave out.
 
 use std::collections::HashMap;
 
@@ -16,7 +23,10 @@ use cubecorr::align::{half_turn_candidates, rotation_candidates_multi, AlignOpti
 use cubecorr::candidate_selection::rigid_signal_correlation;
 use cubecorr::nearest_point::MeshLocator;
 use cubecorr::operators::{smoothed_mean_curvature, CURVATURE_SMOOTHING};
+use cubecorr::candidate_selection::signal_correlation;
+use cubecorr::optical_flow::Registrar;
 use cubecorr::pipeline::{prepare, MatchOptions, PreparedShape};
+use cubecorr::refine::{zoomout_pair, Anchors, SpectralBasis};
 use cubecorr::Progress;
 
 mod common;
@@ -58,6 +68,9 @@ fn main() {
     let margins = [0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 2.0];
     let (mut pairs_kept, mut turns_kept) = (vec![0usize; margins.len()], vec![0usize; margins.len()]);
     let mut counted = 0usize;
+    let coarse_margins = [0.1, 0.15, 0.2, 0.25];
+    let (mut coarse_left, mut coarse_changed) = (vec![0usize; coarse_margins.len()], vec![0usize; coarse_margins.len()]);
+    let mut coarse_pairs = 0usize;
     for (a, b) in pairs() {
         for name in [&a, &b] {
             shapes.entry(name.clone()).or_insert_with(|| {
@@ -88,6 +101,45 @@ fn main() {
         let shown: Vec<String> = drops.iter().map(|d| format!("{d:.3}")).collect();
         println!("{a} -> {b}: {} candidates, best rigid curv {best:.3}, half-turn drops [{}]", cands.len(), shown.join(", "));
         counted += 1;
+        let kept: Vec<_> = turns.iter().zip(&drops).filter(|(_, d)| **d <= opts.half_turn_margin).map(|(t, _)| *t).collect();
+        if std::env::var("COARSE").is_ok() && !kept.is_empty() {
+            coarse_pairs += 1;
+            let mass = cubecorr::hks::HksOptions::default().mass;
+            let bs = SpectralBasis::new(&src.eigenpairs, &src.mesh.normalized_unit_area().0, mass);
+            let bt = SpectralBasis::new(&tgt.eigenpairs, &tgt.mesh.normalized_unit_area().0, mass);
+            let reg_opts = opts.registration_options();
+            let all: Vec<_> = cands.iter().map(|c| (c, false)).chain(kept.iter().map(|c| (c, true))).collect();
+            let mut scores = Vec::new();
+            for (c, _) in &all {
+                let rotated: Vec<_> = src.sphere.iter().map(|p| (c.rotation * *p).normalize()).collect();
+                let mut r = Registrar::new(&rotated, &src.mesh.faces, &src.channels, &tgt.sphere, &tgt.mesh.faces, &tgt.channels, &reg_opts).unwrap();
+                for _ in 0..opts.selection_levels {
+                    r.run_level(&Progress::none()).unwrap();
+                }
+                let (sp, tp) = (r.src_positions(), r.tgt_positions());
+                let on_t = MeshLocator::new(tp, &tgt.mesh.faces);
+                let on_s = MeshLocator::new(sp, &src.mesh.faces);
+                let fwd: Vec<usize> = sp.iter().map(|p| on_t.nearest_vertex(*p)).collect();
+                let bwd: Vec<usize> = tp.iter().map(|p| on_s.nearest_vertex(*p)).collect();
+                let anchors = Anchors { source: sp, target: tp };
+                let (refined, _) = zoomout_pair(&bs, &bt, &fwd, &bwd, Some(anchors), &opts.zoomout, &Progress::none(), "zoomout").unwrap();
+                scores.push((signal_correlation(hs, ht, &fwd), signal_correlation(hs, ht, &refined.vertices)));
+            }
+            let top = scores.iter().map(|s| s.0).fold(f64::NEG_INFINITY, f64::max);
+            let pick = (0..scores.len()).max_by(|&x, &y| scores[x].1.total_cmp(&scores[y].1).then(y.cmp(&x))).unwrap();
+            let shown: Vec<String> = all
+                .iter()
+                .zip(&scores)
+                .enumerate()
+                .map(|(i, ((_, ht), s))| format!("{}{}coarse drop {:.3} refined {:.3}", if *ht { "half turn " } else { "" }, if i == pick { "KEPT " } else { "" }, top - s.0, s.1))
+                .collect();
+            println!("    coarse: {}", shown.join("; "));
+            for (m, margin) in coarse_margins.iter().enumerate() {
+                let left = |i: usize| all[i].1 && !(scores[i].0 >= top - margin);
+                coarse_left[m] += (0..all.len()).filter(|&i| left(i)).count();
+                coarse_changed[m] += usize::from(left(pick));
+            }
+        }
         for (m, margin) in margins.iter().enumerate() {
             let kept = drops.iter().filter(|d| **d <= *margin).count();
             turns_kept[m] += kept;
@@ -97,5 +149,11 @@ fn main() {
     println!("{counted} pairs");
     for (m, margin) in margins.iter().enumerate() {
         println!("margin {margin}: {} pairs with a half turn kept, {} half turns kept", pairs_kept[m], turns_kept[m]);
+    }
+    if coarse_pairs > 0 {
+        println!("second gate over {coarse_pairs} pairs with a kept half turn:");
+        for (m, margin) in coarse_margins.iter().enumerate() {
+            println!("coarse margin {margin}: {} half turns left out, {} pairs whose kept candidate is left out", coarse_left[m], coarse_changed[m]);
+        }
     }
 }

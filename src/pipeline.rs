@@ -96,8 +96,10 @@ pub struct MatchOptions {
     /// turns that the correlation does not offer, each only if it passes the gate
     /// [`MatchOptions::half_turn_margin`]. Default true: on TOSCA-5k it mends the 3 wrong matches with a
     /// single alignment candidate (all 273 pairs 0.034 -> 0.029 mean NGE, none worse by more than 0.002;
-    /// docs/bench.md, docs/registration.md sections 15-16); with the gate it registers 2.0 candidates per
-    /// pair instead of 1.5 without half turns (4.3 ungated), none more on cat-01 -> cat-05.
+    /// docs/bench.md, docs/registration.md sections 15-16); with the first gate it registers 2.0 candidates
+    /// per pair instead of 1.5 without half turns (4.3 ungated), none more on cat-01 -> cat-05, and the
+    /// second ([`MatchOptions::half_turn_coarse_margin`]) leaves 100 of the 228 registered out of the
+    /// selection.
     pub half_turns: bool,
     /// Gate of the half turns ([`MatchOptions::half_turns`]), dimensionless: a half turn is registered only
     /// when its rigid curvature correlation ([`crate::candidate_selection::rigid_signal_correlation`] of the
@@ -107,6 +109,14 @@ pub struct MatchOptions {
     /// docs/registration.md section 16: the half turns that mend wrong matches were 0.115-0.158 below the
     /// best, those of cat-01 -> cat-05 0.57-0.80 below).
     pub half_turn_margin: f64,
+    /// Second gate of the half turns, after the coarse selection levels, dimensionless (only with the
+    /// selection [`SelectionCriterion::RefinedCurvature`]): a registered half turn whose curvature
+    /// correlation through the coarse maps' nearest vertices is more than this margin below the largest of
+    /// any candidate is left out of the selection, unrefined; when one candidate is left, it is kept without
+    /// refining any maps. Default 0.15 (docs/registration.md section 16: over the 228 half turns the first
+    /// gate keeps on TOSCA and Sumner, the 3 the selection keeps were 0.039-0.085 below; 0.15 leaves out 100
+    /// and changes no pair's choice).
+    pub half_turn_coarse_margin: f64,
     /// Horn-Schunck alpha per level, coarse to fine (the last value repeats); empty = `alpha` at every
     /// level. Default empty.
     pub alpha_per_level: Vec<f32>,
@@ -191,6 +201,7 @@ impl Default for MatchOptions {
             max_candidates: al.max_candidates,
             half_turns: true,
             half_turn_margin: 0.25,
+            half_turn_coarse_margin: 0.15,
             alpha_per_level: Vec::new(),
             max_step: 3.0,
             symmetric: reg.symmetric,
@@ -251,6 +262,9 @@ impl MatchOptions {
         }
         if !(self.half_turn_margin.is_finite() && self.half_turn_margin >= 0.0) {
             return bad("half_turn_margin", format!("must be finite and >= 0, got {}", self.half_turn_margin));
+        }
+        if !(self.half_turn_coarse_margin.is_finite() && self.half_turn_coarse_margin >= 0.0) {
+            return bad("half_turn_coarse_margin", format!("must be finite and >= 0, got {}", self.half_turn_coarse_margin));
         }
         if self.alpha_per_level.iter().any(|a| !(a.is_finite() && *a > 0.0)) {
             return bad("alpha_per_level", "every value must be positive".into());
@@ -341,6 +355,12 @@ pub struct CandidateReport {
     /// Whether the candidate is a half turn of the best alignment candidate ([`MatchOptions::half_turns`]),
     /// not a peak of the alignment's correlation.
     pub half_turn: bool,
+    /// Correlation of the smoothed mean curvature through the nearest-vertex maps of the spheres after the
+    /// selection levels (in `[-1, 1]`; `NaN` unless half turns were registered and the selection is
+    /// [`SelectionCriterion::RefinedCurvature`]): the second gate, [`MatchOptions::half_turn_coarse_margin`].
+    pub coarse_curvature_correlation: f64,
+    /// Whether the second gate left this half turn out of the selection after the coarse levels.
+    pub left_after_coarse_levels: bool,
     /// One-sided residual (source against target) where this candidate's registration stopped (smaller is
     /// better).
     pub residual: f64,
@@ -984,9 +1004,31 @@ pub async fn match_prepared_async(
     let mut distortions = vec![f64::NAN; regs.len()];
     let mut refined_distortions = vec![f64::NAN; regs.len()];
     let mut curvature_correlations = vec![f64::NAN; regs.len()];
-    if probe.is_some() || curvatures.is_some() {
+    // second gate of the half turns, after the coarse levels: the curvature through the coarse maps
+    let mut coarse_curvature = vec![f64::NAN; regs.len()];
+    let mut left_out = vec![false; regs.len()];
+    if let Some((hs, ht)) = curvatures.as_ref().filter(|_| is_half_turn.iter().any(|&h| h)) {
+        for (ci, r) in regs.iter().enumerate() {
+            let locator = MeshLocator::try_new(r.tgt_positions(), &target.faces)?;
+            let map: Vec<usize> = r.src_positions().iter().map(|p| locator.nearest_vertex(*p)).collect();
+            coarse_curvature[ci] = signal_correlation(hs, ht, &map);
+        }
+        let top = coarse_curvature.iter().copied().filter(|c| c.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+        for ci in 0..regs.len() {
+            left_out[ci] = is_half_turn[ci] && !(coarse_curvature[ci] >= top - options.half_turn_coarse_margin);
+        }
+    }
+    // one candidate left by the second gate: kept without refining any maps for the selection
+    let sole = match (0..regs.len()).filter(|&ci| !left_out[ci]).collect::<Vec<_>>()[..] {
+        [only] if several => Some(only),
+        _ => None,
+    };
+    if (probe.is_some() || curvatures.is_some()) && sole.is_none() {
         progress.report(STAGE_SELECTION, 0.0)?;
         for (ci, r) in regs.iter().enumerate() {
+            if left_out[ci] {
+                continue;
+            }
             match &probe {
                 Some(probe) if options.selection == SelectionCriterion::DistortionExtremities => {
                     distortions[ci] = probe.of_spheres(r.src_positions(), r.tgt_positions())?;
@@ -1014,7 +1056,8 @@ pub async fn match_prepared_async(
         curvature_correlations: &curvature_correlations,
         extremity_counts,
     };
-    let chosen = choose_candidate(&candidate_scores, options.selection)
+    let chosen = sole
+        .or_else(|| choose_candidate(&candidate_scores, options.selection))
         .ok_or_else(|| Error::InvalidOption { name: "max_candidates", message: "no rotation candidate".into() })?;
     let mut best = regs.swap_remove(chosen);
     let mut rotation = candidates[chosen].rotation;
@@ -1088,6 +1131,8 @@ pub async fn match_prepared_async(
             curvature_correlation: curvature_correlations[ci],
             rigid_curvature_correlation: rigid_curvature[ci],
             half_turn: is_half_turn[ci],
+            coarse_curvature_correlation: coarse_curvature[ci],
+            left_after_coarse_levels: left_out[ci],
             residual,
             inverted,
             finished,

@@ -191,3 +191,22 @@ fn the_gate_drops_half_turns_far_below_the_best() {
     let Some((rep_all, _)) = match_pair_with("cat0", "cat1", &all) else { return };
     assert_eq!((rep_all.candidates.len(), rep_all.half_turns_dropped), (4, 0));
 }
+
+#[test]
+fn the_second_gate_leaves_out_a_half_turn_after_the_coarse_levels() {
+    // cat0 -> cat8: one half turn passes the first gate; through the coarse maps its curvature correlation
+    // is about 0.49 below the alignment candidate's (half_turn_census), beyond the second margin of 0.15, so
+    // the alignment candidate is kept without refining any maps for the selection
+    let Some((rep, mean)) = match_pair("cat0", "cat8") else { return };
+    println!(
+        "cat0 -> cat8: (half turn, coarse curvature, refined curvature, left out) {:?}; mean NGE {mean:.4}",
+        rep.candidates.iter().map(|c| (c.half_turn, c.coarse_curvature_correlation, c.curvature_correlation, c.left_after_coarse_levels)).collect::<Vec<_>>()
+    );
+    assert_eq!(rep.candidates.len(), 2, "the pair no longer exercises the second gate");
+    let (kept, turn) = (&rep.candidates[0], &rep.candidates[1]);
+    assert!(turn.half_turn && turn.left_after_coarse_levels && !kept.left_after_coarse_levels);
+    assert!(turn.coarse_curvature_correlation < kept.coarse_curvature_correlation - rep.options.half_turn_coarse_margin);
+    assert!(kept.curvature_correlation.is_nan() && turn.curvature_correlation.is_nan(), "maps were refined for the selection");
+    assert_eq!(rep.chosen, 0);
+    assert!(mean < 0.05, "cat0 -> cat8: mean NGE {mean}");
+}
