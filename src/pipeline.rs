@@ -920,10 +920,7 @@ pub async fn match_prepared_async(
         if let (Some(best), Some(signal)) = (candidates.first().copied(), tgt.channels.last()) {
             let more = align::half_turn_candidates(&best, &candidates, &tgt.sphere, signal, align_opts.min_separation_degrees);
             if !more.is_empty() {
-                let (hs, ht) = match curvatures.take() {
-                    Some(c) => c,
-                    None => curvatures_of()?,
-                };
+                let (hs, ht) = curvatures_of()?;
                 let locator = MeshLocator::try_new(&tgt.sphere, &target.faces)?;
                 let rigid = |r: Mat3| rigid_signal_correlation(&src.sphere, r, &locator, &hs, &ht);
                 rigid_curvature[0] = rigid(best.rotation);
