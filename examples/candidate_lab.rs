@@ -28,7 +28,7 @@ use std::time::Instant;
 
 use cubecorr::align::{rotation_candidates_multi, AlignOptions};
 use cubecorr::candidate_selection::{
-    extremity_mismatch, farthest_point_samples, rigid_signal_correlation, geodesic_distortion, pairwise_distances, signal_correlation, signal_extremities, vertex_map_distortion,
+    extremity_mismatch, farthest_point_samples, geodesic_distortion, pairwise_distances, rigid_signal_correlation, signal_correlation, signal_extremities, vertex_map_distortion,
     DISTORTION_SAMPLES,
     EXTREMITY_RADIUS,
 };
@@ -37,8 +37,8 @@ use cubecorr::evaluate::evaluate_forward_with;
 use cubecorr::math::Vec3;
 use cubecorr::nearest_point::MeshLocator;
 use cubecorr::optical_flow::Registrar;
-use cubecorr::pipeline::{prepare, MatchOptions};
-use cubecorr::refine::{zoomout, zoomout_pair, Anchors, SpectralBasis, ZoomOutOptions};
+use cubecorr::pipeline::{prepare, refined_vertex_map, MatchOptions};
+use cubecorr::refine::{zoomout, Anchors, SpectralBasis, ZoomOutOptions};
 use cubecorr::{Progress, TriMesh};
 
 mod common;
@@ -79,13 +79,8 @@ fn spectral_fit(r: &Registrar, bs: &SpectralBasis, bt: &SpectralBasis, mt: &TriM
 /// mean |d_S(a, b) - d_T(f(a), f(b))| over pairs of `samples` with `f` the refined forward vertex map (each
 /// side in units of sqrt(its area)). Returns (distortion, refined forward map).
 fn refined_distortion(r: &Registrar, bs: &SpectralBasis, bt: &SpectralBasis, ms: &TriMesh, mt: &TriMesh, ds: &[Vec<f64>], samples: &[usize], geo_t: &HeatGeodesics) -> (f64, Vec<usize>) {
-    let lt = MeshLocator::new(r.tgt_positions(), &mt.faces);
-    let ls = MeshLocator::new(r.src_positions(), &ms.faces);
-    let fv: Vec<usize> = r.src_positions().iter().map(|p| lt.nearest_vertex(*p)).collect();
-    let bv: Vec<usize> = r.tgt_positions().iter().map(|p| ls.nearest_vertex(*p)).collect();
-    let anchors = Anchors { source: r.src_positions(), target: r.tgt_positions() };
-    let (f, _) = zoomout_pair(bs, bt, &fv, &bv, Some(anchors), &ZoomOutOptions::default(), &Progress::none(), "zoomout").unwrap();
-    (vertex_map_distortion(ds, samples, &f.vertices, geo_t, mt.area().sqrt()).unwrap(), f.vertices)
+    let f = refined_vertex_map(r.src_positions(), ms, r.tgt_positions(), mt, bs, bt, &ZoomOutOptions::default()).unwrap();
+    (vertex_map_distortion(ds, samples, &f, geo_t, mt.area().sqrt()).unwrap(), f)
 }
 
 fn main() {

@@ -13,20 +13,19 @@
 //! `COARSE=1`: also, on every pair where a half turn passes the gate (`MatchOptions::half_turn_margin`),
 //! every candidate (the alignment's and the kept half turns) registered on the selection levels as the
 //! pipeline does, with the curvature correlation through the coarse maps' nearest vertices (`coarse`, its
-//! drop below the largest) and through the refined maps (`refined`, the pipeline's selection score; the
+//! drop below the largest) and through the refined maps (`refined`, `pipeline::refined_vertex_map`, the pipeline's selection score; the
 //! largest is the candidate the pipeline keeps). At the end, per margin of a second gate after the coarse
 //! levels: the half turns it would leave out, and the pairs whose kept candidate it would leave out.
 
 use std::collections::HashMap;
 
 use cubecorr::align::{half_turn_candidates, rotation_candidates_multi, AlignOptions};
-use cubecorr::candidate_selection::rigid_signal_correlation;
+use cubecorr::candidate_selection::{rigid_signal_correlation, signal_correlation};
 use cubecorr::nearest_point::MeshLocator;
 use cubecorr::operators::{smoothed_mean_curvature, CURVATURE_SMOOTHING};
-use cubecorr::candidate_selection::signal_correlation;
 use cubecorr::optical_flow::Registrar;
-use cubecorr::pipeline::{prepare, MatchOptions, PreparedShape};
-use cubecorr::refine::{zoomout_pair, Anchors, SpectralBasis};
+use cubecorr::pipeline::{prepare, refined_vertex_map, MatchOptions, PreparedShape};
+use cubecorr::refine::SpectralBasis;
 use cubecorr::Progress;
 
 mod common;
@@ -118,12 +117,9 @@ fn main() {
                 }
                 let (sp, tp) = (r.src_positions(), r.tgt_positions());
                 let on_t = MeshLocator::new(tp, &tgt.mesh.faces);
-                let on_s = MeshLocator::new(sp, &src.mesh.faces);
                 let fwd: Vec<usize> = sp.iter().map(|p| on_t.nearest_vertex(*p)).collect();
-                let bwd: Vec<usize> = tp.iter().map(|p| on_s.nearest_vertex(*p)).collect();
-                let anchors = Anchors { source: sp, target: tp };
-                let (refined, _) = zoomout_pair(&bs, &bt, &fwd, &bwd, Some(anchors), &opts.zoomout, &Progress::none(), "zoomout").unwrap();
-                scores.push((signal_correlation(hs, ht, &fwd), signal_correlation(hs, ht, &refined.vertices)));
+                let refined = refined_vertex_map(sp, &src.mesh, tp, &tgt.mesh, &bs, &bt, &opts.zoomout).unwrap();
+                scores.push((signal_correlation(hs, ht, &fwd), signal_correlation(hs, ht, &refined)));
             }
             let top = scores.iter().map(|s| s.0).fold(f64::NEG_INFINITY, f64::max);
             let pick = (0..scores.len()).max_by(|&x, &y| scores[x].1.total_cmp(&scores[y].1).then(y.cmp(&x))).unwrap();

@@ -829,7 +829,11 @@ fn spectral_bases(src: &PreparedShape, tgt: &PreparedShape) -> (SpectralBasis, S
 
 /// The forward vertex map of registered spheres (#V_s, #V_t unit vectors) refined as the pipeline refines
 /// its maps: both nearest-vertex maps, [`refine::zoomout_pair`] with `zoomout`, anchored on the spheres.
-fn refined_vertex_map(
+/// The selection's score map ([`SelectionCriterion::RefinedCurvature`]); public for the laboratories.
+///
+/// # Errors
+/// A degenerate sphere (no spatial index) or the refinement's errors.
+pub fn refined_vertex_map(
     src_sphere: &[Vec3],
     source: &TriMesh,
     tgt_sphere: &[Vec3],
