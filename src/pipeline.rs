@@ -166,9 +166,23 @@ pub struct MatchOptions {
     pub landmark_distance: f64,
     /// Refinement of the dense maps after the registration ([`Refinement`]). Default `zoomout`.
     pub refinement: Refinement,
-    /// Parameters of the ZoomOut refinement ([`crate::refine::ZoomOutOptions`]; basis sizes are clamped to
-    /// `hks_eigenpairs`).
+    /// Parameters of the ZoomOut refinement of the returned maps ([`crate::refine::ZoomOutOptions`]).
+    /// [`prepare`] solves for `max(hks_eigenpairs, zoomout.k_end)` eigenpairs when the refinement is
+    /// `zoomout` (at most 2000). Default [`ZoomOutOptions::default`]: 20 ... 200 eigenfunctions by 10, the
+    /// search a descent on the mesh from 60 on (docs/registration.md section 17).
     pub zoomout: ZoomOutOptions,
+    /// Parameters of the ZoomOut refinement inside the candidate selection
+    /// ([`SelectionCriterion::RefinedCurvature`], [`SelectionCriterion::ExtremitiesOrRefinedDistortion`]):
+    /// each candidate's coarse maps are refined with these before they are scored. Default
+    /// [`selection_zoomout_default`]: 20 ... 100 by 10, exact search (the basis the selection was measured
+    /// with, docs/registration.md sections 11-16).
+    pub selection_zoomout: ZoomOutOptions,
+}
+
+/// The default of [`MatchOptions::selection_zoomout`]: [`ZoomOutOptions::default`] up to 100
+/// eigenfunctions, every search exact.
+pub fn selection_zoomout_default() -> ZoomOutOptions {
+    ZoomOutOptions { k_end: 100, descent_from: usize::MAX, ..ZoomOutOptions::default() }
 }
 
 /// How the dense maps are refined after the registration.
@@ -216,6 +230,7 @@ impl Default for MatchOptions {
             landmark_distance: crate::landmarks::LANDMARK_DISTANCE,
             refinement: Refinement::default(),
             zoomout: ZoomOutOptions::default(),
+            selection_zoomout: selection_zoomout_default(),
         }
     }
 }
@@ -285,6 +300,10 @@ impl MatchOptions {
             return bad("landmark_distance", format!("must be positive, got {}", self.landmark_distance));
         }
         self.zoomout.check()?;
+        self.selection_zoomout.check()?;
+        if self.zoomout.k_end > 2000 {
+            return bad("zoomout", format!("k_end must be at most 2000 (eigenpairs to solve for), got {}", self.zoomout.k_end));
+        }
         for row in &self.channel_weights {
             if row.len() != self.hks_times.len() || row.iter().any(|w| !(w.is_finite() && *w >= 0.0)) || row.iter().all(|w| *w == 0.0) {
                 return bad("channel_weights", "each row needs one non-negative weight per HKS time, not all zero".into());
@@ -642,8 +661,9 @@ pub struct PreparedShape {
     pub sphere_diagnostics: SphereDiagnostics,
     /// Registration channels ([`hks_channels`]), one per HKS time, each #V.
     pub channels: Vec<Vec<f64>>,
-    /// The Laplace-Beltrami eigenpairs of the unit-area copy of the mesh behind the channels (consistent
-    /// mass, [`MatchOptions::hks_eigenpairs`] of them): the basis of the [`Refinement::Zoomout`] refinement.
+    /// The Laplace-Beltrami eigenpairs of the unit-area copy of the mesh (consistent mass,
+    /// `max(hks_eigenpairs, zoomout.k_end)` of them under [`Refinement::Zoomout`], else `hks_eigenpairs`): the
+    /// first [`MatchOptions::hks_eigenpairs`] make the channels, all of them the basis of the refinement.
     pub eigenpairs: EigenPairs,
     /// Seconds spent: (sphere map, HKS).
     pub seconds: (f64, f64),
@@ -659,18 +679,83 @@ pub fn prepare(mesh: &TriMesh, options: &MatchOptions, progress: &Progress) -> R
     let mut timer = StageTimer::start();
     let sphere = sphere_map(mesh, &options.sphere_map_options(), progress)?;
     timer.mark("sphere");
-    let hks_opts = HksOptions { k: options.hks_eigenpairs, times: options.hks_times.clone(), ..HksOptions::default() };
+    let eigenpairs = match options.refinement {
+        Refinement::Zoomout => options.hks_eigenpairs.max(options.zoomout.k_end),
+        Refinement::None => options.hks_eigenpairs,
+    };
+    let hks_opts = HksOptions { k: eigenpairs, times: options.hks_times.clone(), ..HksOptions::default() };
     let solver = HksSolver::new(mesh, &hks_opts, progress)?;
-    let channels = hks_channels_with(&solver, &options.hks_times, options.channels);
+    // the channels from the first hks_eigenpairs only, whatever the refinement solved for
+    let all = solver.eigenpairs().clone();
+    let channels = if all.len() > options.hks_eigenpairs {
+        hks_channels_with(&HksSolver::from_eigenpairs(all.truncated(options.hks_eigenpairs)), &options.hks_times, options.channels)
+    } else {
+        hks_channels_with(&solver, &options.hks_times, options.channels)
+    };
     timer.mark("hks");
     Ok(PreparedShape {
         mesh: mesh.clone(),
         sphere: sphere.positions,
         sphere_diagnostics: sphere.diagnostics,
         channels,
-        eigenpairs: solver.eigenpairs().clone(),
+        eigenpairs: all,
         seconds: (timer.stages[0].1, timer.stages[1].1),
     })
+}
+
+/// Largest combined vertex count of two meshes that [`prepare_pair`] prepares at the same time (natively):
+/// each eigensolve holds its Krylov basis (`max(2k + 20, k + 40)` vectors of #V doubles, about 190 MiB
+/// for 200 eigenpairs of a 60 000-vertex mesh) and a sparse factorisation, so larger pairs are prepared one after
+/// the other to bound the peak memory.
+pub const PARALLEL_PREPARE_MAX_VERTICES: usize = 200_000;
+
+/// [`prepare`] of both shapes. Natively (feature `parallel`), when the two meshes have at most
+/// [`PARALLEL_PREPARE_MAX_VERTICES`] vertices together, the target is prepared on a second thread while
+/// this one prepares the source (each preparation is deterministic on its own, so the results are those of
+/// two [`prepare`] calls); `progress` then hears the source's stages, and cancelling it stops both.
+/// Otherwise, and on wasm32, one after the other.
+///
+/// # Errors
+/// As [`prepare`]: the first shape that fails (when the target fails, the source stops and the target's
+/// error is returned).
+pub fn prepare_pair(source: &TriMesh, target: &TriMesh, options: &MatchOptions, progress: &Progress) -> Result<(PreparedShape, PreparedShape)> {
+    #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
+    if source.vertex_count() + target.vertex_count() <= PARALLEL_PREPARE_MAX_VERTICES {
+        use std::sync::atomic::{AtomicBool, Ordering};
+        // `stop_target`: the source failed or was cancelled; `target_failed`: stop the source, the target's
+        // error is the answer
+        let (stop_target, target_failed) = (AtomicBool::new(false), AtomicBool::new(false));
+        return std::thread::scope(|scope| {
+            let target_job = scope.spawn(|| {
+                let keep_going = |_: &str, _: f64| !stop_target.load(Ordering::Relaxed);
+                let tgt = prepare(target, options, &Progress::new(&keep_going));
+                if tgt.is_err() {
+                    target_failed.store(true, Ordering::Relaxed);
+                }
+                tgt
+            });
+            let watch = |stage: &str, fraction: f64| {
+                let keep_going = !target_failed.load(Ordering::Relaxed) && progress.report(stage, fraction).is_ok();
+                if !keep_going {
+                    stop_target.store(true, Ordering::Relaxed);
+                }
+                keep_going
+            };
+            let src = prepare(source, options, &Progress::new(&watch));
+            if src.is_err() {
+                stop_target.store(true, Ordering::Relaxed);
+            }
+            let tgt = target_job.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+            match (src, tgt) {
+                (Ok(s), Ok(t)) => Ok((s, t)),
+                // the source stopped because the target failed: the target's error
+                (Err(Error::Cancelled), Err(e)) if !matches!(e, Error::Cancelled) => Err(e),
+                (Err(e), _) | (_, Err(e)) => Err(e),
+            }
+        });
+    }
+    let src = prepare(source, options, progress)?;
+    Ok((src, prepare(target, options, progress)?))
 }
 
 /// Runs the whole pipeline from two meshes to dense maps: [`prepare`] both, then [`match_prepared`]. The flow
@@ -695,8 +780,7 @@ pub fn run(source: &TriMesh, target: &TriMesh, options: &MatchOptions, progress:
 /// # Errors
 /// As [`run`].
 pub fn run_with(source: &TriMesh, target: &TriMesh, options: &MatchOptions, engine: &mut FlowEngine, progress: &Progress) -> Result<MatchResult> {
-    let src = prepare(source, options, progress)?;
-    let tgt = prepare(target, options, progress)?;
+    let (src, tgt) = prepare_pair(source, target, options, progress)?;
     match_prepared_with(&src, &tgt, options, engine, progress)
 }
 
@@ -708,8 +792,7 @@ pub fn run_with(source: &TriMesh, target: &TriMesh, options: &MatchOptions, engi
 pub async fn run_async(source: &TriMesh, target: &TriMesh, options: &MatchOptions, progress: &Progress<'_>) -> Result<MatchResult> {
     options.check()?;
     let mut engine = FlowEngine::new(options.flow).await?;
-    let src = prepare(source, options, progress)?;
-    let tgt = prepare(target, options, progress)?;
+    let (src, tgt) = prepare_pair(source, target, options, progress)?;
     match_prepared_async(&src, &tgt, options, &mut engine, progress).await
 }
 
@@ -1036,7 +1119,7 @@ pub async fn match_prepared_async(
                 }
                 _ => {
                     let (sb, tb) = bases.get_or_insert_with(|| spectral_bases(src, tgt));
-                    let map = refined_vertex_map(r.src_positions(), source, r.tgt_positions(), target, sb, tb, &options.zoomout)?;
+                    let map = refined_vertex_map(r.src_positions(), source, r.tgt_positions(), target, sb, tb, &options.selection_zoomout)?;
                     if let Some(probe) = &probe {
                         refined_distortions[ci] = probe.of_vertex_map(&map)?;
                     }

@@ -7,7 +7,7 @@ use cubecorr::eval::GroundTruth;
 use cubecorr::evaluate::evaluate_forward;
 use cubecorr::math::{Mat3, Vec3};
 use cubecorr::mesh::generate::{creature, ground_truth_by_rest_position, pose, remeshed, sample, CreatureParams, Pose};
-use cubecorr::pipeline::{run, MatchOptions, MatchResult};
+use cubecorr::pipeline::{prepare, prepare_pair, run, MatchOptions, MatchResult, Refinement};
 use cubecorr::{Error, Progress, TriMesh};
 
 /// Creature resolution of the small tests (about 1 250 vertices).
@@ -115,11 +115,56 @@ fn cancellation_returns_cancelled() {
 }
 
 #[test]
+fn the_channels_come_from_the_hks_eigenpairs_whatever_the_refinement_solves_for() {
+    // the refinement's basis (zoomout.k_end = 120) is solved for with the HKS's 60 eigenpairs; the channels
+    // use the first 60 only, so they equal those of a preparation without refinement (60 eigenpairs)
+    let params = CreatureParams::default();
+    let a = pose(&creature(&params, RES), &params, &Pose::walk());
+    let mut o = small_options();
+    o.zoomout.k_end = 120;
+    let with = prepare(&a, &o, &Progress::none()).expect("prepare");
+    let without = prepare(&a, &MatchOptions { refinement: Refinement::None, ..o.clone() }, &Progress::none()).expect("prepare");
+    assert_eq!((with.eigenpairs.len(), without.eigenpairs.len()), (120, 60));
+    let mut worst: f64 = 0.0;
+    for (x, y) in with.channels.iter().zip(&without.channels) {
+        let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        worst = worst.max(x.iter().zip(y).fold(0.0f64, |m, (p, q)| m.max((p - q).abs())) / scale);
+    }
+    println!("largest channel difference {worst:.2e} (relative to the channel's largest value)");
+    assert!(worst < 1e-6, "channels differ by {worst}");
+}
+
+#[test]
+fn preparing_a_pair_is_preparing_each_and_names_the_failing_shape() {
+    let params = CreatureParams::default();
+    let rest = creature(&params, RES);
+    let (a, b) = (pose(&rest, &params, &Pose::walk()), pose(&rest, &params, &Pose::sit()));
+    let o = small_options();
+    let (pa, pb) = prepare_pair(&a, &b, &o, &Progress::none()).expect("pair");
+    let (qa, qb) = (prepare(&a, &o, &Progress::none()).expect("a"), prepare(&b, &o, &Progress::none()).expect("b"));
+    assert_eq!((&pa.sphere, &pa.channels, &pa.eigenpairs.values), (&qa.sphere, &qa.channels, &qa.eigenpairs.values));
+    assert_eq!((&pb.sphere, &pb.channels, &pb.eigenpairs.values), (&qb.sphere, &qb.channels, &qb.eigenpairs.values));
+    // an open mesh (one face removed) as either shape: that shape's own error
+    let mut open = b.clone();
+    open.faces.pop();
+    let alone = prepare(&open, &o, &Progress::none()).expect_err("open").to_string();
+    for (src, tgt) in [(&a, &open), (&open, &a)] {
+        let e = prepare_pair(src, tgt, &o, &Progress::none()).expect_err("open").to_string();
+        assert_eq!(e, alone);
+    }
+    // cancelled during the source's preparation: Cancelled, not a half-prepared pair
+    let cancel = |stage: &str, _: f64| stage != "eigensolver";
+    assert!(matches!(prepare_pair(&a, &b, &o, &Progress::new(&cancel)), Err(Error::Cancelled)));
+}
+
+#[test]
 fn bad_options_are_errors() {
     assert!(MatchOptions::from_json(r#"{"alpha_per_level":[0.5,-1]}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"max_step":0}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"channel_weights":[[1,1]]}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"channels":"nope"}"#).is_err());
+    assert!(MatchOptions::from_json(r#"{"zoomout":{"k_end":5000}}"#).is_err());
+    assert!(MatchOptions::from_json(r#"{"selection_zoomout":{"step":0}}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"channels":"hks","selection_levels":1}"#).is_ok());
 }
 

@@ -98,7 +98,7 @@ fn zoomout_pair_shares_one_functional_map() {
     let b = basis(&mesh, 60);
     let forward = perturbed_identity(&mesh, 6, 0x9e3779b97f4a7c15);
     let backward: Vec<usize> = (0..mesh.vertex_count()).collect();
-    let together = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 0.0, bidirectional: true };
+    let together = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 0.0, bidirectional: true, descent_from: usize::MAX };
     let apart = ZoomOutOptions { bidirectional: false, ..together.clone() };
     let p = Progress::none();
     let (f_together, b_together) = zoomout_pair(&b, &b, &forward, &backward, None, &together, &p, "t").expect("pair");
@@ -117,6 +117,39 @@ fn zoomout_pair_shares_one_functional_map() {
     );
     assert!(e_together > e_apart + 0.02, "together {e_together} vs apart {e_apart}");
     assert!(e_together > 0.9, "together {e_together}");
+}
+
+#[test]
+fn the_descent_search_finds_what_the_exact_search_finds() {
+    // the same refinement with every search exact and with the searches from k = 30 on a descent on the
+    // mesh (from the previous round's vertex): nearly the same map, as accurate
+    let mesh = creature(&CreatureParams::default(), 40);
+    let b = basis(&mesh, 60);
+    let perturbed = perturbed_identity(&mesh, 3, 0x2545f4914f6cdd1d);
+    let backward: Vec<usize> = (0..mesh.vertex_count()).collect();
+    let exact = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 0.0, descent_from: usize::MAX, ..ZoomOutOptions::default() };
+    let descent = ZoomOutOptions { descent_from: 30, ..exact.clone() };
+    let p = Progress::none();
+    let (e, _) = zoomout_pair(&b, &b, &perturbed, &backward, None, &exact, &p, "t").expect("exact");
+    let (d, _) = zoomout_pair(&b, &b, &perturbed, &backward, None, &descent, &p, "t").expect("descent");
+    let same = e.vertices.iter().zip(&d.vertices).filter(|(a, b)| a == b).count() as f64 / e.vertices.len() as f64;
+    let (exact_e, exact_d) = (exact_fraction(&e.vertices), exact_fraction(&d.vertices));
+    let (dist_e, dist_d) = (mean_distance(&mesh, &e.vertices), mean_distance(&mesh, &d.vertices));
+    println!("descent from 30: the same vertex as the exact search for {:.1}%, identity {:.1}% / {:.1}% (exact / descent), mean distance {dist_e:.5} / {dist_d:.5}", 100.0 * same, 100.0 * exact_e, 100.0 * exact_d);
+    assert!(same > 0.95, "the same vertex for {same}");
+    assert!(exact_d > exact_e - 0.02, "identity on {exact_d} vs {exact_e}");
+    // measured: the same vertex for 98.6%, identity 98.7% / 97.3%, mean distance 0.00026 / 0.00082 sqrt(area);
+    // the bound: a tenth of the mean edge length more
+    let edge = mesh.faces.iter().map(|f| (mesh.positions[f[0]] - mesh.positions[f[1]]).length()).sum::<f64>() / mesh.faces.len() as f64 / mesh.area().sqrt();
+    assert!(dist_d < dist_e + 0.1 * edge, "mean distance {dist_d} vs {dist_e} (edge {edge})");
+    // the descent's answer is a local minimum of the search's distance among the edge neighbours
+    let k = 60;
+    let dist = |i: usize, j: usize| -> f64 { (0..k).map(|c| (d.embedding[i * k + c] - b.rows[j * b.k + c]).powi(2)).sum() };
+    for (i, &j) in d.vertices.iter().enumerate() {
+        for &n in &b.neighbours[b.neighbour_offsets[j]..b.neighbour_offsets[j + 1]] {
+            assert!(dist(i, j) <= dist(i, n as usize), "vertex {i}: neighbour {n} of {j} is nearer");
+        }
+    }
 }
 
 #[test]

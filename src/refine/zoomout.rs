@@ -7,7 +7,8 @@
 //! 1. the functional map `C = Phi_S[:, :k]^T M_S Pi_T Phi_T[:, :k]` (`k x k`), where `Pi_T` is the 0/1
 //!    matrix of `T`: the least-squares transfer of target functions to the source;
 //! 2. the new map: every source vertex `i` goes to the target vertex whose spectral coordinates
-//!    `Phi_T[j, :k]` are nearest to `Phi_S[i, :k] C` (exact nearest neighbour, [`super::kd_tree`]).
+//!    `Phi_T[j, :k]` are nearest to `Phi_S[i, :k] C` (exact nearest neighbour, [`super::kd_tree`]; from
+//!    [`ZoomOutOptions::descent_from`] on, a descent on the target mesh from the previous round's vertex).
 //!
 //! `k` grows from [`ZoomOutOptions::k_start`] to [`ZoomOutOptions::k_end`] by
 //! [`ZoomOutOptions::step`]. Starting small keeps the map smooth while the basis grows; at the end the
@@ -37,10 +38,12 @@ use faer::{Accum, MatMut, MatRef};
 pub struct ZoomOutOptions {
     /// Basis size of the first round. Default 20.
     pub k_start: usize,
-    /// Basis size of the last round (clamped to the eigenpairs available). Default 100 (the pipeline's
-    /// HKS eigenpairs, so the refinement needs no second eigensolve).
+    /// Basis size of the last round (clamped to the eigenpairs available). Default 200 (docs/registration.md
+    /// section 17: on Sumner cat-01 -> cat-05 mean NGE 0.0331 at 100, 0.0262 at 200, 0.0239 at 300; the
+    /// pipeline solves for these eigenpairs with the HKS's, the eigensolve about 3x as long as for 100: 0.7-0.9
+    /// s instead of 0.25 s per shape of 7 207 vertices).
     pub k_end: usize,
-    /// Growth of the basis per round (>= 1). Default 10: 9 rounds from 20 to 100.
+    /// Growth of the basis per round (>= 1). Default 10: 19 rounds from 20 to 200.
     pub step: usize,
     /// Weight `w` of the anchor term (see [`Anchors`]): the search minimises
     /// `|Phi_S[i] C - Phi_T[j]|^2 + w^2 |a_S[i] - a_T[j]|^2`, with `Phi` the eigenfunctions of the unit-area
@@ -53,7 +56,8 @@ pub struct ZoomOutOptions {
     /// 0.0212 / 0.0209 / 0.0212 (border 0.0270 / 0.0256 / 0.0249), TOSCA 29 pairs (4 per class, no wrong
     /// global match) 0.0180 / 0.0160 / 0.0150, sample pair 0.0056 / 0.0043 / 0.0030.
     /// Weaker anchors cost search time (far candidates are rejected later): both maps of Sumner cat-01 ->
-    /// cat-05 refine in 0.45 s at 20, 1.17 s at 5.
+    /// cat-05 refine in 0.45 s at 20, 1.17 s at 5. (All measured in 20 ... 100 eigenfunctions with exact
+    /// searches, the defaults before section 17.)
     pub anchor_weight: f64,
     /// For a pair of maps ([`zoomout_pair`]): refine both directions with one functional map per round,
     /// the consensus `C = (C_ST + C_TS^T) / 2` of the forward map's `C_ST` and the backward map's `C_TS`
@@ -62,11 +66,18 @@ pub struct ZoomOutOptions {
     /// other. `false` refines the two maps independently (as two [`zoomout()`] calls). Default `true`.
     /// Measured in docs/registration.md section 10.
     pub bidirectional: bool,
+    /// From this basis size on, each search is a descent on the mesh instead of the exact k-d tree search:
+    /// from the vertex the previous round chose, to the nearest of it and its neighbours (the vertices that
+    /// share an edge with it), until the current vertex is nearer than all its neighbours. Past the first
+    /// rounds the map moves by a few edges per round, so the descent finds what the exact search finds at a
+    /// small part of its cost, which grows with the dimension `k + 3`. `usize::MAX` = always exact. Default
+    /// 60 (docs/registration.md section 17).
+    pub descent_from: usize,
 }
 
 impl Default for ZoomOutOptions {
     fn default() -> Self {
-        Self { k_start: 20, k_end: 100, step: 10, anchor_weight: 5.0, bidirectional: true }
+        Self { k_start: 20, k_end: 200, step: 10, anchor_weight: 5.0, bidirectional: true, descent_from: 60 }
     }
 }
 
@@ -111,6 +122,11 @@ pub struct SpectralBasis {
     pub rows: Vec<f64>,
     /// Row-major `n x k`: `(M phi_i)(v)`.
     pub mass_rows: Vec<f64>,
+    /// The vertices that share an edge with vertex `v`: `neighbours[neighbour_offsets[v]..neighbour_offsets[v + 1]]`
+    /// (ascending), for the descent search ([`ZoomOutOptions::descent_from`]).
+    pub neighbours: Vec<u32>,
+    /// `n + 1` offsets into [`SpectralBasis::neighbours`].
+    pub neighbour_offsets: Vec<usize>,
 }
 
 impl SpectralBasis {
@@ -137,7 +153,13 @@ impl SpectralBasis {
                 }
             }
         }
-        Self { n, k, rows, mass_rows }
+        let (neighbours, neighbour_offsets) = vertex_neighbours(unit_mesh);
+        Self { n, k, rows, mass_rows, neighbours, neighbour_offsets }
+    }
+
+    /// The vertices that share an edge with `v`.
+    fn neighbours_of(&self, v: usize) -> &[u32] {
+        &self.neighbours[self.neighbour_offsets[v]..self.neighbour_offsets[v + 1]]
     }
 
     /// The first `k` spectral coordinates of vertex `v`.
@@ -189,7 +211,7 @@ pub fn zoomout(
     for (round, &k) in sizes.iter().enumerate() {
         let c = functional_map(source, target, &current, k);
         embedding = embed(source, &c, k);
-        nearest_rows(target, anchors.map(|a| (a.source, a.target)), w, &embedding, k, &mut current);
+        nearest_rows(target, anchors.map(|a| (a.source, a.target)), w, &embedding, k, k >= opts.descent_from, &mut current);
         progress.report(stage, (round + 1) as f64 / sizes.len() as f64)?;
     }
     let changed = changed_fraction(&current, map);
@@ -229,8 +251,7 @@ pub fn zoomout_pair(
     let (mut fwd_embedding, mut bwd_embedding) = (Vec::new(), Vec::new());
     progress.report(stage, 0.0)?;
     for (round, &k) in sizes.iter().enumerate() {
-        let mut c_st = functional_map(source, target, &fwd, k);
-        let mut c_ts = functional_map(target, source, &bwd, k);
+        let (mut c_st, mut c_ts) = both(|| functional_map(source, target, &fwd, k), || functional_map(target, source, &bwd, k));
         if opts.bidirectional {
             // entry (r, q) of C_ST and entry (q, r) of C_TS both become their mean (each is read only here)
             for r in 0..k {
@@ -241,10 +262,10 @@ pub fn zoomout_pair(
                 }
             }
         }
-        fwd_embedding = embed(source, &c_st, k);
-        bwd_embedding = embed(target, &c_ts, k);
-        nearest_rows(target, anchors.map(|a| (a.source, a.target)), w, &fwd_embedding, k, &mut fwd);
-        nearest_rows(source, anchors.map(|a| (a.target, a.source)), w, &bwd_embedding, k, &mut bwd);
+        (fwd_embedding, bwd_embedding) = both(|| embed(source, &c_st, k), || embed(target, &c_ts, k));
+        let descent = k >= opts.descent_from;
+        nearest_rows(target, anchors.map(|a| (a.source, a.target)), w, &fwd_embedding, k, descent, &mut fwd);
+        nearest_rows(source, anchors.map(|a| (a.target, a.source)), w, &bwd_embedding, k, descent, &mut bwd);
         progress.report(stage, (round + 1) as f64 / sizes.len() as f64)?;
     }
     let k = *sizes.last().expect("at least one round");
@@ -253,6 +274,19 @@ pub fn zoomout_pair(
         ZoomOutMap { vertices: fwd, k, embedding: fwd_embedding, changed: changed_fwd },
         ZoomOutMap { vertices: bwd, k, embedding: bwd_embedding, changed: changed_bwd },
     ))
+}
+
+/// `(a(), b())`, natively (feature `parallel`) on two threads. Each is computed as it would be alone, so
+/// the results do not depend on the threads.
+fn both<A: Send, B: Send>(a: impl FnOnce() -> A + Send, b: impl FnOnce() -> B + Send) -> (A, B) {
+    #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
+    {
+        rayon::join(a, b)
+    }
+    #[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
+    {
+        (a(), b())
+    }
 }
 
 /// Fails unless `map` has `from_n` entries, each below `onto_n`.
@@ -308,7 +342,10 @@ fn changed_fraction(now: &[usize], before: &[usize]) -> f64 {
 /// For every row `i` of `embedding` (row-major, `k` columns), the row of `onto`'s first `k` spectral
 /// coordinates nearest to it, extended by the anchor positions `(from, onto)` times `w` when given; `current`
 /// holds the previous answer (a start for the search) and receives the new one.
-fn nearest_rows(onto: &SpectralBasis, anchors: Option<(&[crate::math::Vec3], &[crate::math::Vec3])>, w: f64, embedding: &[f64], k: usize, current: &mut [usize]) {
+fn nearest_rows(onto: &SpectralBasis, anchors: Option<(&[crate::math::Vec3], &[crate::math::Vec3])>, w: f64, embedding: &[f64], k: usize, descent: bool, current: &mut [usize]) {
+    if descent {
+        return descend_rows(onto, anchors, w, embedding, k, current);
+    }
     let extra = if anchors.is_some() { 3 } else { 0 };
     let d = k + extra;
     let mut points = Vec::with_capacity(onto.n * d);
@@ -330,6 +367,67 @@ fn nearest_rows(onto: &SpectralBasis, anchors: Option<(&[crate::math::Vec3], &[c
         if let Some((j, _)) = tree.nearest(&q, Some(*t)) {
             *t = j;
         }
+    };
+    // each query is independent of the others: the same answer serially and in parallel
+    #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
+    {
+        use rayon::prelude::*;
+        current.par_iter_mut().enumerate().for_each(|(i, t)| query(i, t));
+    }
+    #[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
+    current.iter_mut().enumerate().for_each(|(i, t)| query(i, t));
+}
+
+/// The edge neighbours of every vertex of `mesh`, as (concatenated ascending lists, `n + 1` offsets).
+fn vertex_neighbours(mesh: &TriMesh) -> (Vec<u32>, Vec<usize>) {
+    let n = mesh.vertex_count();
+    let mut lists: Vec<Vec<u32>> = vec![Vec::new(); n];
+    for f in &mesh.faces {
+        for c in 0..3 {
+            let (a, b) = (f[c], f[(c + 1) % 3]);
+            lists[a].push(b as u32);
+            lists[b].push(a as u32);
+        }
+    }
+    let mut offsets = Vec::with_capacity(n + 1);
+    let mut flat = Vec::new();
+    offsets.push(0);
+    for mut l in lists {
+        l.sort_unstable();
+        l.dedup();
+        flat.extend(l);
+        offsets.push(flat.len());
+    }
+    (flat, offsets)
+}
+
+/// As [`nearest_rows`], by descent on `onto`'s mesh from `current` ([`ZoomOutOptions::descent_from`]).
+fn descend_rows(onto: &SpectralBasis, anchors: Option<(&[crate::math::Vec3], &[crate::math::Vec3])>, w: f64, embedding: &[f64], k: usize, current: &mut [usize]) {
+    let w2 = w * w;
+    let query = |i: usize, t: &mut usize| {
+        let q = &embedding[i * k..(i + 1) * k];
+        let dist = |j: usize| {
+            let spectral: f64 = q.iter().zip(onto.row(j, k)).map(|(a, b)| (a - b) * (a - b)).sum();
+            match anchors {
+                Some((from, to)) => spectral + w2 * (from[i] - to[j]).length_squared(),
+                None => spectral,
+            }
+        };
+        let (mut at, mut best) = (*t, dist(*t));
+        loop {
+            let mut next = at;
+            for &j in onto.neighbours_of(at) {
+                let d = dist(j as usize);
+                if d < best {
+                    (next, best) = (j as usize, d);
+                }
+            }
+            if next == at {
+                break;
+            }
+            at = next;
+        }
+        *t = at;
     };
     // each query is independent of the others: the same answer serially and in parallel
     #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]

@@ -1,0 +1,89 @@
+//! Refinement laboratory: what limits the pipeline's refined maps on a pair with a vertex-to-vertex ground
+//! truth (Sumner poses, the generated creature).
+//!
+//! `cargo run --release --example refine_lab` with `PAIRS` (default `cat-01:cat-05,lion-01:lion-05`), `K`
+//! (eigenpairs of the larger bases, default 200), `OPTIONS` (MatchOptions JSON of the registration; the
+//! refinement is always run here), `STEP`, `DESCENT` (ZoomOutOptions::step, descent_from of the larger
+//! refinements; default 10 and exact), `TRUTH` (also start at the
+//! ground truth). Prints, for the pipeline's refinement (bidirectional
+//! ZoomOut from the registration's nearest-vertex maps, anchored on the registered spheres) and for the
+//! same refinement started at the ground truth (with and without anchors, with 100 and `K` eigenpairs), the
+//! mean / p95 / p99 NGE and how the error is spread.
+
+use cubecorr::eval::{evaluate_vertex_map, summarize, HeatGeodesics, HeatOptions};
+use cubecorr::hks::{HksOptions, HksSolver};
+use cubecorr::pipeline::{match_prepared, prepare, MatchOptions, Refinement};
+use cubecorr::refine::{zoomout_pair, Anchors, SpectralBasis, ZoomOutOptions};
+use cubecorr::{Progress, TriMesh};
+
+mod common;
+use common::{load, truth};
+
+fn bases(mesh: &TriMesh, k: usize) -> SpectralBasis {
+    let solver = HksSolver::new(mesh, &HksOptions { k, ..HksOptions::default() }, &Progress::none()).unwrap();
+    let (m1, _) = mesh.normalized_unit_area();
+    SpectralBasis::new(solver.eigenpairs(), &m1, HksOptions::default().mass)
+}
+
+fn main() {
+    let pairs = std::env::var("PAIRS").unwrap_or_else(|_| "cat-01:cat-05,lion-01:lion-05".into());
+    let kbig: usize = std::env::var("K").ok().and_then(|s| s.parse().ok()).unwrap_or(200);
+    let base = MatchOptions::from_json(&std::env::var("OPTIONS").unwrap_or_else(|_| "{}".into())).expect("OPTIONS");
+    let opts = MatchOptions { refinement: Refinement::None, ..base };
+    for pair in pairs.split(',') {
+        let (a, b) = pair.split_once(':').expect("a:b");
+        let (ms, mt) = (load(a), load(b));
+        let (src, tgt) = (prepare(&ms, &opts, &Progress::none()).unwrap(), prepare(&mt, &opts, &Progress::none()).unwrap());
+        let result = match_prepared(&src, &tgt, &opts, &Progress::none()).unwrap();
+        let gt = truth(a, b);
+        let geo = HeatGeodesics::new(&mt, &HeatOptions::default()).unwrap();
+        let errors = |map: &[usize]| evaluate_vertex_map(&mt, &geo, map, &gt, &Progress::none()).unwrap().errors;
+        let line = |name: &str, map: &[usize]| {
+            let e = errors(map);
+            let s = summarize(&e);
+            let exact = e.iter().filter(|&&x| x == 0.0).count() as f64 / e.len() as f64;
+            let bins = [0.0125, 0.025, 0.05, 0.1, f64::INFINITY];
+            let mut share = [0.0; 5];
+            for &x in &e {
+                let i = bins.iter().position(|&b| x < b).unwrap();
+                share[i] += x;
+            }
+            let total: f64 = e.iter().sum();
+            println!(
+                "  {name:<28} mean {:.4} p95 {:.4} p99 {:.4} exact {:.3} | share of the mean <0.0125 {:.2} <0.025 {:.2} <0.05 {:.2} <0.1 {:.2} >=0.1 {:.2}",
+                s.mean, s.p95, s.p99, exact, share[0] / total, share[1] / total, share[2] / total, share[3] / total, share[4] / total
+            );
+        };
+        println!("{a} -> {b}");
+        line("registration (no refinement)", &result.forward_vertices);
+        let anchors = Anchors { source: &result.source_sphere, target: &result.target_sphere };
+        let ident_f: Vec<usize> = (0..ms.vertex_count()).collect();
+        let ident_b: Vec<usize> = (0..mt.vertex_count()).collect();
+        for (k, label) in [(100, "100"), (kbig, "K")] {
+            let (bs, bt) = if k == 100 {
+                let mass = HksOptions::default().mass;
+                (SpectralBasis::new(&src.eigenpairs, &ms.normalized_unit_area().0, mass), SpectralBasis::new(&tgt.eigenpairs, &mt.normalized_unit_area().0, mass))
+            } else {
+                let t = std::time::Instant::now();
+                let r = (bases(&ms, k), bases(&mt, k));
+                println!("  ({k} eigenpairs of both: {:.2} s)", t.elapsed().as_secs_f64());
+                r
+            };
+            let env = |n: &str, d: usize| std::env::var(n).ok().and_then(|s| s.parse().ok()).unwrap_or(d);
+            let zo = ZoomOutOptions { k_end: k, step: env("STEP", opts.zoomout.step), descent_from: env("DESCENT", usize::MAX), ..opts.zoomout.clone() };
+            let run = |f: &[usize], b: &[usize], w: f64| {
+                let z = ZoomOutOptions { anchor_weight: w, ..zo.clone() };
+                let t = std::time::Instant::now();
+                let m = zoomout_pair(&bs, &bt, f, b, Some(anchors), &z, &Progress::none(), "z").unwrap().0.vertices;
+                println!("  ({:.2} s)", t.elapsed().as_secs_f64());
+                m
+            };
+            let w = opts.zoomout.anchor_weight;
+            line(&format!("k {label}: refined"), &run(&result.forward_vertices, &result.backward_vertices, w));
+            if std::env::var("TRUTH").is_ok() {
+                line(&format!("k {label}: from truth, w {w}"), &run(&ident_f, &ident_b, w));
+                line(&format!("k {label}: from truth, w 0"), &run(&ident_f, &ident_b, 0.0));
+            }
+        }
+    }
+}
