@@ -37,12 +37,12 @@ use cubecorr::evaluate::evaluate_forward_with;
 use cubecorr::math::Vec3;
 use cubecorr::nearest_point::MeshLocator;
 use cubecorr::optical_flow::Registrar;
-use cubecorr::pipeline::{prepare, refined_vertex_map, MatchOptions};
+use cubecorr::pipeline::{refined_vertex_map, MatchOptions};
 use cubecorr::refine::{zoomout, Anchors, SpectralBasis, ZoomOutOptions};
 use cubecorr::{Progress, TriMesh};
 
 mod common;
-use common::{load, truth};
+use common::{load_prepared, truth};
 
 /// Area-weighted correlation of `a` and `b` (weights `w`).
 fn correlation(a: &[f64], b: &[f64], w: &[f64]) -> f64 {
@@ -89,15 +89,8 @@ fn main() {
     let opts = MatchOptions::from_json(&std::env::var("MATCH").unwrap_or_else(|_| "{}".into())).unwrap();
     for pair in pairs.split(',') {
         let (a, b) = pair.split_once(':').expect("a:b");
-        let (ms, mt) = (load(a), load(b));
         let t0 = Instant::now();
-        let (src, tgt) = match (prepare(&ms, &opts, &Progress::none()), prepare(&mt, &opts, &Progress::none())) {
-            (Ok(s), Ok(t)) => (s, t),
-            (Err(e), _) | (_, Err(e)) => {
-                println!("{a} -> {b}: skipped ({e})");
-                continue;
-            }
-        };
+        let Some((ms, mt, src, tgt)) = load_prepared(a, b, &opts) else { continue };
         let gt = truth(a, b);
         let mass = cubecorr::hks::HksOptions::default().mass;
         let bs = SpectralBasis::new(&src.eigenpairs, &ms.normalized_unit_area().0, mass);

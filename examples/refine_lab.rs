@@ -12,12 +12,12 @@
 
 use cubecorr::eval::{evaluate_vertex_map, summarize, HeatGeodesics, HeatOptions};
 use cubecorr::hks::{HksOptions, HksSolver};
-use cubecorr::pipeline::{match_prepared, prepare, MatchOptions, Refinement};
+use cubecorr::pipeline::{match_prepared, MatchOptions, Refinement};
 use cubecorr::refine::{zoomout_pair, Anchors, SpectralBasis, ZoomOutOptions};
 use cubecorr::{Progress, TriMesh};
 
 mod common;
-use common::{load, truth};
+use common::{load_prepared, truth};
 
 fn bases(mesh: &TriMesh, k: usize) -> SpectralBasis {
     let solver = HksSolver::new(mesh, &HksOptions { k, ..HksOptions::default() }, &Progress::none()).unwrap();
@@ -32,8 +32,7 @@ fn main() {
     let opts = MatchOptions { refinement: Refinement::None, ..base };
     for pair in pairs.split(',') {
         let (a, b) = pair.split_once(':').expect("a:b");
-        let (ms, mt) = (load(a), load(b));
-        let (src, tgt) = (prepare(&ms, &opts, &Progress::none()).unwrap(), prepare(&mt, &opts, &Progress::none()).unwrap());
+        let Some((ms, mt, src, tgt)) = load_prepared(a, b, &opts) else { continue };
         let result = match_prepared(&src, &tgt, &opts, &Progress::none()).unwrap();
         let gt = truth(a, b);
         let geo = HeatGeodesics::new(&mt, &HeatOptions::default()).unwrap();

@@ -19,12 +19,12 @@ use cubecorr::eval::{evaluate_vertex_map, summarize, HeatGeodesics, HeatOptions}
 use cubecorr::math::{Mat3, Vec3};
 use cubecorr::nearest_point::MeshLocator;
 use cubecorr::optical_flow::Registrar;
-use cubecorr::pipeline::{match_prepared, prepare, MatchOptions};
+use cubecorr::pipeline::{match_prepared, MatchOptions};
 use cubecorr::refine::{zoomout_pair, Anchors, SpectralBasis};
 use cubecorr::Progress;
 
 mod common;
-use common::{load, truth};
+use common::{load_prepared, truth};
 
 fn main() {
     let pairs = std::env::var("PAIRS").unwrap_or_else(|_| "cat-05:cat-07".into());
@@ -34,14 +34,7 @@ fn main() {
     let levels: usize = std::env::var("LEVELS").ok().and_then(|s| s.parse().ok()).unwrap_or(opts.selection_levels);
     for pair in pairs.split(',') {
         let (a, b) = pair.split_once(':').expect("a:b");
-        let (ms, mt) = (load(a), load(b));
-        let (src, tgt) = match (prepare(&ms, &opts, &Progress::none()), prepare(&mt, &opts, &Progress::none())) {
-            (Ok(s), Ok(t)) => (s, t),
-            (Err(e), _) | (_, Err(e)) => {
-                println!("{a} -> {b}: skipped ({e})");
-                continue;
-            }
-        };
+        let Some((ms, mt, src, tgt)) = load_prepared(a, b, &opts) else { continue };
         let gt = truth(a, b);
         let geo = HeatGeodesics::new(&mt, &HeatOptions::default()).unwrap();
         let nge = |map: &[usize]| summarize(&evaluate_vertex_map(&mt, &geo, map, &gt, &Progress::none()).unwrap().errors);

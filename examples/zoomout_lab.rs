@@ -13,11 +13,11 @@ use cubecorr::eval::{evaluate_point_map, evaluate_vertex_map, summarize, HeatGeo
 use cubecorr::hks::{HksOptions, HksSolver};
 use cubecorr::operators::{lumped_mass, MassKind};
 use cubecorr::refine::{SpectralBasis, ZoomOutOptions};
-use cubecorr::pipeline::{match_prepared, prepare, MatchOptions};
+use cubecorr::pipeline::{match_prepared, MatchOptions};
 use cubecorr::{Progress, TriMesh};
 
 mod common;
-use common::{load, truth};
+use common::{load_prepared, truth};
 
 /// Row-major n x k basis.
 fn basis(mesh: &TriMesh, k: usize) -> (Vec<f64>, Vec<f64>, usize) {
@@ -107,14 +107,7 @@ fn main() {
     let opts = MatchOptions { refinement: cubecorr::pipeline::Refinement::None, ..MatchOptions::default() };
     for pair in pairs.split(',') {
         let (a, b) = pair.split_once(':').expect("a:b");
-        let (ms, mt) = (load(a), load(b));
-        let (src, tgt) = match (prepare(&ms, &opts, &Progress::none()), prepare(&mt, &opts, &Progress::none())) {
-            (Ok(s), Ok(t)) => (s, t),
-            (Err(e), _) | (_, Err(e)) => {
-                println!("{a} -> {b}: skipped ({e})");
-                continue;
-            }
-        };
+        let Some((ms, mt, src, tgt)) = load_prepared(a, b, &opts) else { continue };
         let t_start = Instant::now();
         let result = match_prepared(&src, &tgt, &opts, &Progress::none()).unwrap();
         let gt = truth(a, b);

@@ -37,3 +37,21 @@ pub fn truth(a: &str, b: &str) -> GroundTruth {
     let rd = |n: &str| std::fs::read_to_string(data(&format!("tosca5k/corres/{n}.vts"))).unwrap();
     GroundTruth::from_vts(&rd(a), &rd(b)).unwrap()
 }
+
+/// Both meshes of the pair `a -> b` and their preparations ([`cubecorr::pipeline::prepare_pair`] with
+/// `opts`), or `None` when a preparation fails (printed as a skipped pair).
+#[allow(dead_code)]
+pub fn load_prepared(
+    a: &str,
+    b: &str,
+    opts: &cubecorr::pipeline::MatchOptions,
+) -> Option<(TriMesh, TriMesh, cubecorr::pipeline::PreparedShape, cubecorr::pipeline::PreparedShape)> {
+    let (ms, mt) = (load(a), load(b));
+    match cubecorr::pipeline::prepare_pair(&ms, &mt, opts, &cubecorr::Progress::none()) {
+        Ok((src, tgt)) => Some((ms, mt, src, tgt)),
+        Err(e) => {
+            println!("{a} -> {b}: skipped ({e})");
+            None
+        }
+    }
+}
