@@ -140,14 +140,14 @@ fn the_descent_search_finds_what_the_exact_search_finds() {
     assert!(exact_d > exact_e - 0.02, "identity on {exact_d} vs {exact_e}");
     // measured: the same vertex for 98.6%, identity 98.7% / 97.3%, mean distance 0.00026 / 0.00082 sqrt(area);
     // the bound: a tenth of the mean edge length more
-    let edge = mesh.faces.iter().map(|f| (mesh.positions[f[0]] - mesh.positions[f[1]]).length()).sum::<f64>() / mesh.faces.len() as f64 / mesh.area().sqrt();
+    let edge = mesh.mean_edge_length() / mesh.area().sqrt();
     assert!(dist_d < dist_e + 0.1 * edge, "mean distance {dist_d} vs {dist_e} (edge {edge})");
     // the descent's answer is a local minimum of the search's distance among the edge neighbours
     let k = 60;
     let dist = |i: usize, j: usize| -> f64 { (0..k).map(|c| (d.embedding[i * k + c] - b.rows[j * b.k + c]).powi(2)).sum() };
     for (i, &j) in d.vertices.iter().enumerate() {
-        for &n in &b.neighbours[b.neighbour_offsets[j]..b.neighbour_offsets[j + 1]] {
-            assert!(dist(i, j) <= dist(i, n as usize), "vertex {i}: neighbour {n} of {j} is nearer");
+        for &n in &b.neighbours[j] {
+            assert!(dist(i, j) <= dist(i, n), "vertex {i}: neighbour {n} of {j} is nearer");
         }
     }
 }

@@ -65,22 +65,6 @@ fn check_inputs(mesh: &TriMesh, sources: &[usize]) -> Result<()> {
     Ok(())
 }
 
-/// Vertex adjacency lists (each undirected edge once per endpoint, sorted, no duplicates).
-fn vertex_neighbours(mesh: &TriMesh) -> Vec<Vec<usize>> {
-    let mut adj = vec![Vec::new(); mesh.vertex_count()];
-    for &[a, b, c] in &mesh.faces {
-        for (p, q) in [(a, b), (b, c), (c, a)] {
-            adj[p].push(q);
-            adj[q].push(p);
-        }
-    }
-    for list in &mut adj {
-        list.sort_unstable();
-        list.dedup();
-    }
-    adj
-}
-
 /// Shortest edge-path distances from a set of source vertices (multi-source Dijkstra).
 ///
 /// - `mesh`: #V positions, #F faces.
@@ -93,7 +77,7 @@ fn vertex_neighbours(mesh: &TriMesh) -> Vec<Vec<usize>> {
 /// a source out of range.
 pub fn dijkstra_distances(mesh: &TriMesh, sources: &[usize]) -> Result<Vec<f64>> {
     check_inputs(mesh, sources)?;
-    let adj = vertex_neighbours(mesh);
+    let adj = mesh.vertex_neighbours();
     let p = &mesh.positions;
     let mut dist = vec![f64::INFINITY; mesh.vertex_count()];
     let mut heap = BinaryHeap::new();

@@ -144,4 +144,21 @@ impl TriMesh {
         }
         s / (3.0 * self.faces.len() as Real)
     }
+
+    /// Vertex adjacency: for each of the #V vertices, the vertices that share an edge with it (sorted, each
+    /// once).
+    pub fn vertex_neighbours(&self) -> Vec<Vec<usize>> {
+        let mut adj = vec![Vec::new(); self.vertex_count()];
+        for &[a, b, c] in &self.faces {
+            for (p, q) in [(a, b), (b, c), (c, a)] {
+                adj[p].push(q);
+                adj[q].push(p);
+            }
+        }
+        for list in &mut adj {
+            list.sort_unstable();
+            list.dedup();
+        }
+        adj
+    }
 }

@@ -122,11 +122,9 @@ pub struct SpectralBasis {
     pub rows: Vec<f64>,
     /// Row-major `n x k`: `(M phi_i)(v)`.
     pub mass_rows: Vec<f64>,
-    /// The vertices that share an edge with vertex `v`: `neighbours[neighbour_offsets[v]..neighbour_offsets[v + 1]]`
-    /// (ascending), for the descent search ([`ZoomOutOptions::descent_from`]).
-    pub neighbours: Vec<u32>,
-    /// `n + 1` offsets into [`SpectralBasis::neighbours`].
-    pub neighbour_offsets: Vec<usize>,
+    /// For each vertex, the vertices that share an edge with it ([`TriMesh::vertex_neighbours`]), for the
+    /// descent search ([`ZoomOutOptions::descent_from`]).
+    pub neighbours: Vec<Vec<usize>>,
 }
 
 impl SpectralBasis {
@@ -153,13 +151,7 @@ impl SpectralBasis {
                 }
             }
         }
-        let (neighbours, neighbour_offsets) = vertex_neighbours(unit_mesh);
-        Self { n, k, rows, mass_rows, neighbours, neighbour_offsets }
-    }
-
-    /// The vertices that share an edge with `v`.
-    fn neighbours_of(&self, v: usize) -> &[u32] {
-        &self.neighbours[self.neighbour_offsets[v]..self.neighbour_offsets[v + 1]]
+        Self { n, k, rows, mass_rows, neighbours: unit_mesh.vertex_neighbours() }
     }
 
     /// The first `k` spectral coordinates of vertex `v`.
@@ -276,6 +268,18 @@ pub fn zoomout_pair(
     ))
 }
 
+/// Runs `query(i, &mut current[i])` for every `i`, natively (feature `parallel`) on the thread pool: each
+/// query is independent of the others, so the answer is the same serially and in parallel.
+fn each_query(current: &mut [usize], query: impl Fn(usize, &mut usize) + Sync + Send) {
+    #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
+    {
+        use rayon::prelude::*;
+        current.par_iter_mut().enumerate().for_each(|(i, t)| query(i, t));
+    }
+    #[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
+    current.iter_mut().enumerate().for_each(|(i, t)| query(i, t));
+}
+
 /// `(a(), b())`, natively (feature `parallel`) on two threads. Each is computed as it would be alone, so
 /// the results do not depend on the threads.
 fn both<A: Send, B: Send>(a: impl FnOnce() -> A + Send, b: impl FnOnce() -> B + Send) -> (A, B) {
@@ -368,37 +372,7 @@ fn nearest_rows(onto: &SpectralBasis, anchors: Option<(&[crate::math::Vec3], &[c
             *t = j;
         }
     };
-    // each query is independent of the others: the same answer serially and in parallel
-    #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
-    {
-        use rayon::prelude::*;
-        current.par_iter_mut().enumerate().for_each(|(i, t)| query(i, t));
-    }
-    #[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
-    current.iter_mut().enumerate().for_each(|(i, t)| query(i, t));
-}
-
-/// The edge neighbours of every vertex of `mesh`, as (concatenated ascending lists, `n + 1` offsets).
-fn vertex_neighbours(mesh: &TriMesh) -> (Vec<u32>, Vec<usize>) {
-    let n = mesh.vertex_count();
-    let mut lists: Vec<Vec<u32>> = vec![Vec::new(); n];
-    for f in &mesh.faces {
-        for c in 0..3 {
-            let (a, b) = (f[c], f[(c + 1) % 3]);
-            lists[a].push(b as u32);
-            lists[b].push(a as u32);
-        }
-    }
-    let mut offsets = Vec::with_capacity(n + 1);
-    let mut flat = Vec::new();
-    offsets.push(0);
-    for mut l in lists {
-        l.sort_unstable();
-        l.dedup();
-        flat.extend(l);
-        offsets.push(flat.len());
-    }
-    (flat, offsets)
+    each_query(current, query);
 }
 
 /// As [`nearest_rows`], by descent on `onto`'s mesh from `current` ([`ZoomOutOptions::descent_from`]).
@@ -416,10 +390,10 @@ fn descend_rows(onto: &SpectralBasis, anchors: Option<(&[crate::math::Vec3], &[c
         let (mut at, mut best) = (*t, dist(*t));
         loop {
             let mut next = at;
-            for &j in onto.neighbours_of(at) {
-                let d = dist(j as usize);
+            for &j in &onto.neighbours[at] {
+                let d = dist(j);
                 if d < best {
-                    (next, best) = (j as usize, d);
+                    (next, best) = (j, d);
                 }
             }
             if next == at {
@@ -429,14 +403,7 @@ fn descend_rows(onto: &SpectralBasis, anchors: Option<(&[crate::math::Vec3], &[c
         }
         *t = at;
     };
-    // each query is independent of the others: the same answer serially and in parallel
-    #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
-    {
-        use rayon::prelude::*;
-        current.par_iter_mut().enumerate().for_each(|(i, t)| query(i, t));
-    }
-    #[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
-    current.iter_mut().enumerate().for_each(|(i, t)| query(i, t));
+    each_query(current, query);
 }
 
 /// `C = Phi_S[:, :k]^T M_S Pi Phi_T[:, :k]`, row-major `k x k` (a dense product, faer, sequential so that
