@@ -191,9 +191,10 @@ pub fn selection_zoomout_default() -> ZoomOutOptions {
 pub enum Refinement {
     /// The maps of the registered spheres as they are (the base method).
     None,
-    /// Spectral upsampling of both vertex maps together ([`crate::refine::zoomout_pair()`]) in the HKS
-    /// eigenbases (no second eigensolve); each source vertex then maps to a target vertex (barycentric weight
-    /// 1), and likewise backwards. Measured in docs/registration.md sections 9 and 10.
+    /// Spectral upsampling of both vertex maps together ([`crate::refine::zoomout_pair()`]) in the
+    /// Laplace-Beltrami eigenbases solved for with the HKS's (one eigensolve per shape, `max(hks_eigenpairs,
+    /// zoomout.k_end)` pairs); each source vertex then maps to a target vertex (barycentric weight 1), and
+    /// likewise backwards. Measured in docs/registration.md sections 9, 10 and 17.
     #[default]
     Zoomout,
 }
@@ -901,7 +902,8 @@ fn choose_candidate(scores: &CandidateScores, criterion: SelectionCriterion) -> 
     }
 }
 
-/// The spectral bases of the refinement: the HKS eigenpairs of both shapes on their unit-area copies.
+/// The spectral bases of the refinement: every eigenpair [`prepare`] solved for (the HKS's and the
+/// refinement's), of both shapes on their unit-area copies.
 fn spectral_bases(src: &PreparedShape, tgt: &PreparedShape) -> (SpectralBasis, SpectralBasis) {
     let mass = HksOptions::default().mass;
     (
