@@ -77,8 +77,10 @@ pub struct MatchOptions {
     /// Flow solves per level (each followed by advection and re-sampling). Default 6.
     pub solves_per_level: usize,
     /// Eigenpairs for the heat kernel signature. Default 100 (METHOD.md's 200 change nothing at the default
-    /// times: `exp(-lambda_100 t)` is below 1e-4 at t = 0.0075 on unit-area shapes, and the eigensolve takes
-    /// about half as long).
+    /// times: `exp(-lambda_100 t)` is below 1e-4 at t = 0.0075 on unit-area shapes). Under the ZoomOut
+    /// refinement [`prepare`] solves for `max(hks_eigenpairs, zoomout.k_end)` (200 by default) in one
+    /// eigensolve and the channels use the first `hks_eigenpairs`; without it, `hks_eigenpairs` are solved for
+    /// (the eigensolve of 100 takes about a third of the time of 200's).
     pub hks_eigenpairs: usize,
     /// HKS times on the unit-area shape (dimensionless). Default `[0.0625, 0.03, 0.015, 0.0075]`: measured
     /// stable between poses (docs/registration.md); METHOD.md's coarse times 1 and 0.5 are dominated by
