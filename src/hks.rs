@@ -82,6 +82,11 @@ impl HksSolver {
         &self.pairs
     }
 
+    /// The eigenpairs, without copying them.
+    pub fn into_eigenpairs(self) -> EigenPairs {
+        self.pairs
+    }
+
     /// Number of vertices.
     pub fn vertex_count(&self) -> usize {
         self.pairs.n

@@ -565,8 +565,13 @@ pub fn hks_channels(solver: &HksSolver, times: &[f64]) -> Vec<Vec<f64>> {
 /// as `kind` says. The eigenpairs must be those of the unit-area shape (as [`HksSolver::new`] computes
 /// them), `phi_i` M-orthonormal.
 pub fn hks_channels_with(solver: &HksSolver, times: &[f64], kind: ChannelKind) -> Vec<Vec<f64>> {
-    let pairs = solver.eigenpairs();
-    let n = solver.vertex_count();
+    channels_of_first(solver.eigenpairs(), solver.eigenpairs().len(), times, kind)
+}
+
+/// [`hks_channels_with`] from the first `count` of `pairs` only.
+fn channels_of_first(pairs: &EigenPairs, count: usize, times: &[f64], kind: ChannelKind) -> Vec<Vec<f64>> {
+    let n = pairs.n;
+    let count = count.min(pairs.len());
     let first = if kind == ChannelKind::LogNoConstant { 1 } else { 0 };
     times
         .iter()
@@ -574,8 +579,8 @@ pub fn hks_channels_with(solver: &HksSolver, times: &[f64], kind: ChannelKind) -
             let mut h = vec![0.0; n];
             // exp(-(lambda_i - lambda_first) t): the common factor exp(-lambda_first t) only shifts the log
             // (or scales the linear HKS of both shapes alike up to their spectra) and would underflow.
-            let l0 = if first < pairs.len() { pairs.values[first].max(0.0) } else { 0.0 };
-            for i in first..pairs.len() {
+            let l0 = if first < count { pairs.values[first].max(0.0) } else { 0.0 };
+            for i in first..count {
                 let w = (-(pairs.values[i].max(0.0) - l0) * t).exp();
                 if w < 1e-30 {
                     break;
@@ -689,12 +694,8 @@ pub fn prepare(mesh: &TriMesh, options: &MatchOptions, progress: &Progress) -> R
     let hks_opts = HksOptions { k: eigenpairs, times: options.hks_times.clone(), ..HksOptions::default() };
     let solver = HksSolver::new(mesh, &hks_opts, progress)?;
     // the channels from the first hks_eigenpairs only, whatever the refinement solved for
-    let all = solver.eigenpairs().clone();
-    let channels = if all.len() > options.hks_eigenpairs {
-        hks_channels_with(&HksSolver::from_eigenpairs(all.truncated(options.hks_eigenpairs)), &options.hks_times, options.channels)
-    } else {
-        hks_channels_with(&solver, &options.hks_times, options.channels)
-    };
+    let channels = channels_of_first(solver.eigenpairs(), options.hks_eigenpairs, &options.hks_times, options.channels);
+    let all = solver.into_eigenpairs();
     timer.mark("hks");
     Ok(PreparedShape {
         mesh: mesh.clone(),

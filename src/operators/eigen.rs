@@ -231,22 +231,6 @@ impl EigenPairs {
         &self.vectors[i * self.n..(i + 1) * self.n]
     }
 
-    /// The first `k` eigenpairs (all of them when `k >= self.len()`); the solver's figures are kept.
-    pub fn truncated(&self, k: usize) -> EigenPairs {
-        let k = k.min(self.len());
-        EigenPairs {
-            values: self.values[..k].to_vec(),
-            vectors: self.vectors[..k * self.n].to_vec(),
-            residuals: self.residuals[..k].to_vec(),
-            n: self.n,
-            shift: self.shift,
-            restarts: self.restarts,
-            operator_applications: self.operator_applications,
-            krylov_dim: self.krylov_dim,
-            deflation_rounds: self.deflation_rounds,
-        }
-    }
-
     /// Largest entry of [`EigenPairs::residuals`] (0 when empty).
     pub fn max_residual(&self) -> f64 {
         self.residuals.iter().copied().fold(0.0, f64::max)
