@@ -149,6 +149,20 @@ pub struct MatchOptions {
     /// better, 1 worse; docs/registration.md section 7), for the cost of the coarse levels once more. Needs
     /// `selection_levels` between 1 and the number of levels minus 1 (otherwise no correction is made).
     pub realign: usize,
+    /// Polishing of the kept rotation (after `realign`): when the symmetric signal residual of its coarse
+    /// registration (the first `selection_levels` levels, normalised channels, squared units) exceeds this
+    /// gate, rounds of six turns about the target frame's axes by each of [`MatchOptions::polish_turns`] are
+    /// registered through the coarse levels and the turn with the smallest residual, when below the current
+    /// one, becomes the rotation; the registration then runs every level from it. `None` = off (default).
+    /// Measured (docs/registration.md section 17, `rotation_polish_lab`, gate 0 on 25 Sumner pairs): every
+    /// pair with a residual above 0.5 gains (cat-06 -> 07 mean NGE 0.087 -> 0.033, p99 0.41 -> 0.11), the
+    /// pairs without tails (residuals under 0.16) change by at most 0.001; not yet measured on TOSCA, so not
+    /// on by default. Cost: one coarse registration per turn (18 at the default turns), only above the gate.
+    /// Needs `selection_levels` between 1 and the number of levels minus 1.
+    pub polish_gate: Option<f64>,
+    /// Turn angles of the rotation polish ([`MatchOptions::polish_gate`]), degrees, one round each, each
+    /// finite and positive. Default `[20, 10, 5]`.
+    pub polish_turns: Vec<f64>,
     /// Area distortion (standard deviation over faces of the log area ratio, dimensionless) down to which the
     /// sphere map's authalic stage runs before registration ([`crate::sphere::AuthalicOptions`]'s
     /// `distortion_target`). Default 0.1, half the sphere map's own default: the flow converges much better
@@ -228,6 +242,8 @@ impl Default for MatchOptions {
             channels: ChannelKind::default(),
             selection: SelectionCriterion::default(),
             realign: 1,
+            polish_gate: None,
+            polish_turns: vec![20.0, 10.0, 5.0],
             sphere_distortion: 0.1,
             landmark_weight: 0.0,
             landmark_distance: crate::landmarks::LANDMARK_DISTANCE,
@@ -304,6 +320,12 @@ impl MatchOptions {
         }
         self.zoomout.check()?;
         self.selection_zoomout.check()?;
+        if self.polish_gate.is_some_and(|g| !(g.is_finite() && g >= 0.0)) {
+            return bad("polish_gate", format!("must be finite and >= 0, got {:?}", self.polish_gate));
+        }
+        if self.polish_turns.iter().any(|t| !(t.is_finite() && *t > 0.0)) {
+            return bad("polish_turns", format!("each turn must be finite and positive, got {:?}", self.polish_turns));
+        }
         if self.zoomout.k_end > 2000 {
             return bad("zoomout", format!("k_end must be at most 2000 (eigenpairs to solve for), got {}", self.zoomout.k_end));
         }
@@ -426,10 +448,13 @@ pub struct MatchReport {
     /// Index into `candidates` of the one kept.
     pub chosen: usize,
     /// The kept rotation (row-major), mapping the source sphere onto the target sphere: the chosen
-    /// candidate's, corrected by [`MatchOptions::realign`] when on.
+    /// candidate's, corrected by [`MatchOptions::realign`] and polished ([`MatchOptions::polish_gate`]) when
+    /// on.
     pub rotation: [[f64; 3]; 3],
     /// Angle of the [`MatchOptions::realign`] corrections together, degrees (0 when off).
     pub realign_degrees: f64,
+    /// The rotation polish ([`MatchOptions::polish_gate`]): `None` when off or not possible.
+    pub polish: Option<PolishReport>,
     /// Landmark pairs `(source vertex, target vertex)` whose geodesic distances were added as channels
     /// ([`MatchOptions::landmark_weight`]; empty when off or when no extremities matched).
     pub landmarks: Vec<(usize, usize)>,
@@ -452,6 +477,21 @@ pub struct MatchReport {
     pub flow_notices: Vec<String>,
     /// Flow solves run on the GPU and on the CPU, in that order.
     pub flow_solves: (usize, usize),
+}
+
+/// What the rotation polish did ([`MatchOptions::polish_gate`]).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct PolishReport {
+    /// Symmetric residual of the kept rotation's coarse registration (normalised channels, squared units).
+    pub residual_before: f64,
+    /// The same for the polished rotation (equal to `residual_before` when no turn lowered it).
+    pub residual_after: f64,
+    /// Angle between the polished and the kept rotation, degrees (0 when the gate was not passed or no turn
+    /// lowered the residual).
+    pub degrees: f64,
+    /// Coarse registrations run for the polish, the one that measured the kept rotation's residual
+    /// included.
+    pub trials: usize,
 }
 
 /// The result of [`run`]: dense maps both ways.
@@ -937,6 +977,32 @@ pub fn refined_vertex_map(
     Ok(refined.vertices)
 }
 
+/// The shapes of a coarse trial registration of the rotation polish ([`MatchOptions::polish_gate`]).
+struct CoarseTrial<'a> {
+    src_sphere: &'a [Vec3],
+    source: &'a TriMesh,
+    src_channels: &'a [Vec<f64>],
+    tgt_sphere: &'a [Vec3],
+    target: &'a TriMesh,
+    tgt_channels: &'a [Vec<f64>],
+    opts: &'a RegistrationOptions,
+    /// Levels to register (the coarse selection levels).
+    levels: usize,
+}
+
+impl CoarseTrial<'_> {
+    /// The symmetric residual after registering the source sphere turned by `rotation` through the coarse
+    /// levels on `engine`.
+    async fn residual(&self, rotation: Mat3, engine: &mut FlowEngine, progress: &Progress<'_>) -> Result<f64> {
+        let start = rotate(self.src_sphere, rotation);
+        let mut reg = optical_flow::Registrar::new(&start, &self.source.faces, self.src_channels, self.tgt_sphere, &self.target.faces, self.tgt_channels, self.opts)?;
+        for _ in 0..self.levels {
+            run_level(&mut reg, engine, progress).await?;
+        }
+        Ok(reg.symmetric_residual())
+    }
+}
+
 /// Polls `fut` once with a no-op waker: the synchronous driver of the one (async) pipeline. Every future of
 /// the pipeline is immediately ready except a WebGPU solve on wasm32, which is refused here (never a hang).
 fn block_ready<T>(fut: impl Future<Output = Result<T>>) -> Result<T> {
@@ -1039,7 +1105,8 @@ pub async fn match_prepared_async(
     let restart_possible = options.selection_levels > 0 && options.selection_levels < nlev;
     let realign = options.realign > 0 && restart_possible;
     let use_landmarks = options.landmark_weight > 0.0 && restart_possible;
-    let restart = realign || use_landmarks;
+    let polish_gate = options.polish_gate.filter(|_| restart_possible);
+    let restart = realign || use_landmarks || polish_gate.is_some();
     let coarse = if restart {
         options.selection_levels
     } else if options.selection_levels == 0 || candidates.len() < 2 {
@@ -1151,6 +1218,7 @@ pub async fn match_prepared_async(
     let mut best = regs.swap_remove(chosen);
     let mut rotation = candidates[chosen].rotation;
     let mut realign_degrees = 0.0;
+    let mut polish = None;
     let landmarks = match &extremities {
         Some((src_ext, tgt_ext)) if use_landmarks => {
             matched_extremities(source, best.src_positions(), src_ext, target, best.tgt_positions(), tgt_ext, options.landmark_distance)
@@ -1195,6 +1263,34 @@ pub async fn match_prepared_async(
             best = optical_flow::Registrar::new(&start_positions, &source.faces, src_restart, &tgt.sphere, &target.faces, tgt_restart, &restart_opts)?;
         }
         realign_degrees = align::axis_angle(rotation * candidates[chosen].rotation.transpose()).1.to_degrees();
+        if let Some(gate) = polish_gate {
+            let shapes = CoarseTrial { src_sphere: &src.sphere, source, src_channels: src_restart, tgt_sphere: &tgt.sphere, target, tgt_channels: tgt_restart, opts: &restart_opts, levels: coarse };
+            let hold_progress = Progress::new(&hold);
+            let before = shapes.residual(rotation, engine, &hold_progress).await?;
+            let (mut current, mut current_residual, mut trials) = (rotation, before, 1);
+            if before > gate {
+                for &degrees in &options.polish_turns {
+                    let mut round_best: Option<(f64, Mat3)> = None;
+                    for axis in [Vec3::X, -Vec3::X, Vec3::Y, -Vec3::Y, Vec3::Z, -Vec3::Z] {
+                        let turned = Mat3::from_axis_angle(axis, degrees.to_radians()) * current;
+                        let r = shapes.residual(turned, engine, &hold_progress).await?;
+                        trials += 1;
+                        if round_best.is_none_or(|(b, _)| r < b) {
+                            round_best = Some((r, turned));
+                        }
+                    }
+                    if let Some((r, turned)) = round_best.filter(|(r, _)| *r < current_residual) {
+                        (current, current_residual) = (turned, r);
+                    }
+                }
+            }
+            let degrees = align::rotation_angle_between(current, rotation).to_degrees();
+            if current_residual < before {
+                rotation = current;
+                best = optical_flow::Registrar::new(&rotate(&src.sphere, rotation), &source.faces, src_restart, &tgt.sphere, &target.faces, tgt_restart, &restart_opts)?;
+            }
+            polish = Some(PolishReport { residual_before: before, residual_after: current_residual, degrees: if current_residual < before { degrees } else { 0.0 }, trials });
+        }
     }
     let rest = 1.0 - coarse as f64 / nlev as f64;
     let sub = progress_scaled(progress, 1.0 - rest, rest);
@@ -1274,6 +1370,7 @@ pub async fn match_prepared_async(
         chosen,
         rotation: rows(rotation),
         realign_degrees,
+        polish,
         landmarks,
         extremity_counts,
         refinement_changed,

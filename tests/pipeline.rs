@@ -165,6 +165,9 @@ fn bad_options_are_errors() {
     assert!(MatchOptions::from_json(r#"{"channels":"nope"}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"zoomout":{"k_end":5000}}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"selection_zoomout":{"step":0}}"#).is_err());
+    assert!(MatchOptions::from_json(r#"{"polish_gate":-1}"#).is_err());
+    assert!(MatchOptions::from_json(r#"{"polish_turns":[10,0]}"#).is_err());
+    assert!(MatchOptions::from_json(r#"{"polish_gate":0.5,"polish_turns":[15]}"#).is_ok());
     assert!(MatchOptions::from_json(r#"{"channels":"hks","selection_levels":1}"#).is_ok());
 }
 

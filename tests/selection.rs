@@ -210,3 +210,31 @@ fn the_second_gate_leaves_out_a_half_turn_after_the_coarse_levels() {
     assert_eq!(rep.chosen, 0);
     assert!(mean < 0.05, "cat0 -> cat8: mean NGE {mean}");
 }
+
+#[test]
+fn the_rotation_polish_mends_a_far_off_rotation() {
+    // Sumner cat-06 -> cat-07 (identity ground truth): the kept rotation is about 22 deg from the
+    // ground-truth rotation and its coarse residual 0.87 is above the gate of 0.5; the polish turns it by
+    // about 18 deg (measured: mean NGE 0.087 -> 0.033, p99 0.41 -> 0.12; docs/registration.md section 17)
+    let sumner = |n: &str| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/sumner")).join(format!("{n}.obj"));
+    if !sumner("cat-06").exists() {
+        println!("{} not found, skipping", sumner("cat-06").display());
+        return;
+    }
+    let read = |n: &str| read_mesh_file(&sumner(n), &ReadOptions::default()).expect("read").mesh;
+    let (src, tgt) = (read("cat-06"), read("cat-07"));
+    let mean_of = |options: &MatchOptions| {
+        let r = run(&src, &tgt, options, &Progress::none()).expect("match");
+        let e = evaluate_forward(&tgt, &r.forward, &vec![false; r.forward.len()], &GroundTruth::Identity, &Progress::none()).expect("evaluate");
+        (r.report, e.all.mean)
+    };
+    let (plain, plain_mean) = mean_of(&MatchOptions::default());
+    assert!(plain.polish.is_none(), "the polish is off by default");
+    let (polished, polished_mean) = mean_of(&MatchOptions { polish_gate: Some(0.5), ..MatchOptions::default() });
+    let p = polished.polish.expect("polish report");
+    println!("cat-06 -> cat-07: mean NGE {plain_mean:.4} -> {polished_mean:.4}; polish {p:?}");
+    assert!(p.residual_before > 0.5 && p.residual_after < p.residual_before, "{p:?}");
+    assert_eq!(p.trials, 1 + 6 * polished.options.polish_turns.len());
+    assert!(p.degrees > 5.0, "turned {} deg", p.degrees);
+    assert!(polished_mean < 0.05 && polished_mean < 0.6 * plain_mean, "mean NGE {plain_mean} -> {polished_mean}");
+}
