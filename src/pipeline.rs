@@ -1266,7 +1266,12 @@ pub async fn match_prepared_async(
         if let Some(gate) = polish_gate {
             let shapes = CoarseTrial { src_sphere: &src.sphere, source, src_channels: src_restart, tgt_sphere: &tgt.sphere, target, tgt_channels: tgt_restart, opts: &restart_opts, levels: coarse };
             let hold_progress = Progress::new(&hold);
-            let before = shapes.residual(rotation, engine, &hold_progress).await?;
+            // the kept rotation's residual from `best` itself (it starts there): kept, it goes on from its
+            // coarse levels instead of registering them twice
+            for _ in 0..coarse {
+                run_level(&mut best, engine, &hold_progress).await?;
+            }
+            let before = best.symmetric_residual();
             let (mut current, mut current_residual, mut trials) = (rotation, before, 1);
             if before > gate {
                 for &degrees in &options.polish_turns {
@@ -1284,12 +1289,13 @@ pub async fn match_prepared_async(
                     }
                 }
             }
-            let degrees = align::rotation_angle_between(current, rotation).to_degrees();
+            let mut degrees = 0.0;
             if current_residual < before {
+                degrees = align::rotation_angle_between(current, rotation).to_degrees();
                 rotation = current;
                 best = optical_flow::Registrar::new(&rotate(&src.sphere, rotation), &source.faces, src_restart, &tgt.sphere, &target.faces, tgt_restart, &restart_opts)?;
             }
-            polish = Some(PolishReport { residual_before: before, residual_after: current_residual, degrees: if current_residual < before { degrees } else { 0.0 }, trials });
+            polish = Some(PolishReport { residual_before: before, residual_after: current_residual, degrees, trials });
         }
     }
     let rest = 1.0 - coarse as f64 / nlev as f64;
