@@ -44,15 +44,20 @@ fn main() {
             let s = nge(&r.forward_vertices);
             let kept = Mat3::from_cols_array_2d(&r.report.rotation).transpose();
             line += &format!(
-                " {name} mean {:.4} p95 {:.4} p99 {:.4} ({:.1} deg from the truth, {:.1} s)",
+                " {name} mean {:.4} p95 {:.4} p99 {:.4} fine residual {:.4} ({:.1} deg from the truth, {:.1} s)",
                 s.mean,
                 s.p95,
                 s.p99,
+                r.report.candidates[r.report.chosen].residual,
                 rotation_angle_between(kept, oracle).to_degrees(),
                 t0.elapsed().as_secs_f64()
             );
             if let Some(p) = &r.report.polish {
-                line += &format!(" [residual {:.4} -> {:.4}, turned {:.1} deg, {} coarse registrations]", p.residual_before, p.residual_after, p.degrees, p.trials);
+                line += &format!(" [residual {:.4} -> {:.4}, turned {:.1} deg, {} coarse registrations", p.residual_before, p.residual_after, p.degrees, p.trials);
+                if let Some((kept, turned)) = p.fine_residuals {
+                    line += &format!(", finest level {kept:.4} kept / {turned:.4} polished");
+                }
+                line += "]";
             }
             line += " |";
         }

@@ -153,11 +153,15 @@ pub struct MatchOptions {
     /// registration (the first `selection_levels` levels, normalised channels, squared units) exceeds this
     /// gate, rounds of six turns about the target frame's axes by each of [`MatchOptions::polish_turns`] are
     /// registered through the coarse levels and the turn with the smallest residual, when below the current
-    /// one, becomes the rotation; the registration then runs every level from it. `None` = off (default).
+    /// one, becomes the polished rotation. Both the kept and the polished rotation are then registered
+    /// through every level and the one whose symmetric residual at the finest level is smaller is kept
+    /// (on Sumner lion-06 -> 07 a turn lowers the coarse residual 0.592 -> 0.590 but ends at 0.528 against
+    /// 0.495, p99 NGE 0.17 -> 0.42 when taken). `None` = off (default).
     /// Measured (docs/registration.md section 17, `rotation_polish_lab`, gate 0 on 25 Sumner pairs): every
     /// pair with a residual above 0.5 gains (cat-06 -> 07 mean NGE 0.087 -> 0.033, p99 0.41 -> 0.11), the
     /// pairs without tails (residuals under 0.16) change by at most 0.001; not yet measured on TOSCA, so not
-    /// on by default. Cost: one coarse registration per turn (18 at the default turns), only above the gate.
+    /// on by default. Cost: one coarse registration per turn (18 at the default turns) and one more full
+    /// registration when a turn lowered the coarse residual, only above the gate.
     /// Needs `selection_levels` between 1 and the number of levels minus 1.
     pub polish_gate: Option<f64>,
     /// Turn angles of the rotation polish ([`MatchOptions::polish_gate`]), degrees, one round each, each
@@ -486,8 +490,12 @@ pub struct PolishReport {
     pub residual_before: f64,
     /// The same for the polished rotation (equal to `residual_before` when no turn lowered it).
     pub residual_after: f64,
-    /// Angle between the polished and the kept rotation, degrees (0 when the gate was not passed or no turn
-    /// lowered the residual).
+    /// When a turn lowered the coarse residual: the symmetric residuals at the finest level of the kept and
+    /// of the polished rotation's full registrations, in that order. The polished rotation is taken only
+    /// when its residual is the smaller one.
+    pub fine_residuals: Option<(f64, f64)>,
+    /// Angle between the rotation the registration ends with and the kept one, degrees (0 when the gate was
+    /// not passed, no turn lowered the coarse residual or the finest level kept the rotation).
     pub degrees: f64,
     /// Coarse registrations run for the polish, the one that measured the kept rotation's residual
     /// included.
@@ -1289,13 +1297,26 @@ pub async fn match_prepared_async(
                     }
                 }
             }
-            let mut degrees = 0.0;
+            let (mut degrees, mut fine_residuals) = (0.0, None);
             if current_residual < before {
-                degrees = align::rotation_angle_between(current, rotation).to_degrees();
-                rotation = current;
-                best = optical_flow::Registrar::new(&rotate(&src.sphere, rotation), &source.faces, src_restart, &tgt.sphere, &target.faces, tgt_restart, &restart_opts)?;
+                // the check of the polished rotation: both registrations run every level, the one with the
+                // smaller symmetric residual at the finest level is kept
+                let mut polished = optical_flow::Registrar::new(&rotate(&src.sphere, current), &source.faces, src_restart, &tgt.sphere, &target.faces, tgt_restart, &restart_opts)?;
+                while !polished.is_done() {
+                    run_level(&mut polished, engine, &hold_progress).await?;
+                }
+                while !best.is_done() {
+                    run_level(&mut best, engine, &hold_progress).await?;
+                }
+                let fine = (best.symmetric_residual(), polished.symmetric_residual());
+                fine_residuals = Some(fine);
+                if fine.1 < fine.0 {
+                    degrees = align::rotation_angle_between(current, rotation).to_degrees();
+                    rotation = current;
+                    best = polished;
+                }
             }
-            polish = Some(PolishReport { residual_before: before, residual_after: current_residual, degrees, trials });
+            polish = Some(PolishReport { residual_before: before, residual_after: current_residual, fine_residuals, degrees, trials });
         }
     }
     let rest = 1.0 - coarse as f64 / nlev as f64;

@@ -236,5 +236,31 @@ fn the_rotation_polish_mends_a_far_off_rotation() {
     assert!(p.residual_before > 0.5 && p.residual_after < p.residual_before, "{p:?}");
     assert_eq!(p.trials, 1 + 6 * polished.options.polish_turns.len());
     assert!(p.degrees > 5.0, "turned {} deg", p.degrees);
+    let (kept_fine, polished_fine) = p.fine_residuals.expect("a turn lowered the coarse residual");
+    assert!(polished_fine < kept_fine, "the finest level kept the rotation: {p:?}");
     assert!(polished_mean < 0.05 && polished_mean < 0.6 * plain_mean, "mean NGE {plain_mean} -> {polished_mean}");
+}
+
+#[test]
+fn the_rotation_polish_keeps_a_rotation_whose_full_registration_fits_better() {
+    // Sumner lion-06 -> lion-07: a 10 deg turn lowers the coarse residual (0.592 -> 0.590), but the full
+    // registration from it ends with a larger residual (0.528 against 0.495) and a worse map (measured: p99
+    // NGE 0.17 -> 0.42 when it was taken); the check at the finest level keeps the rotation, so the map is
+    // the one without the polish
+    let sumner = |n: &str| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/sumner")).join(format!("{n}.obj"));
+    if !sumner("lion-06").exists() {
+        println!("{} not found, skipping", sumner("lion-06").display());
+        return;
+    }
+    let read = |n: &str| read_mesh_file(&sumner(n), &ReadOptions::default()).expect("read").mesh;
+    let (src, tgt) = (read("lion-06"), read("lion-07"));
+    let plain = run(&src, &tgt, &MatchOptions { polish_gate: None, ..MatchOptions::default() }, &Progress::none()).expect("match");
+    let polished = run(&src, &tgt, &MatchOptions { polish_gate: Some(0.5), ..MatchOptions::default() }, &Progress::none()).expect("match");
+    let p = polished.report.polish.clone().expect("polish report");
+    println!("lion-06 -> lion-07: polish {p:?}");
+    assert!(p.residual_before > 0.5 && p.residual_after < p.residual_before, "the pair no longer exercises the check: {p:?}");
+    let (kept_fine, polished_fine) = p.fine_residuals.expect("fine residuals");
+    assert!(polished_fine >= kept_fine && p.degrees == 0.0, "{p:?}");
+    assert_eq!(polished.report.rotation, plain.report.rotation);
+    assert_eq!(polished.forward_vertices, plain.forward_vertices, "the kept rotation's map differs from the plain run's");
 }

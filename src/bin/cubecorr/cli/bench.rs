@@ -153,6 +153,8 @@ struct Row {
     /// Mean and p99 NGE without those correspondences.
     consistent_mean: f64,
     consistent_p99: f64,
+    /// Turn of the rotation polish, degrees (`MatchReport::polish`; `None` when the polish is off).
+    polish_degrees: Option<f64>,
 }
 
 pub fn run(args: Args) -> Result<i32> {
@@ -280,16 +282,17 @@ fn run_pair(
         inconsistent: e.inconsistent_rows,
         consistent_mean: consistent.mean,
         consistent_p99: consistent.p99,
+        polish_degrees: result.report.polish.as_ref().map(|p| p.degrees),
         ..Row::default()
     })
 }
 
 fn write_tables(dir: &Path, rows: &[Row]) -> Result<()> {
-    let mut csv = String::from("category,source,target,grid,status,mean,median,p95,p99,border_mean,border_count,cqc_05,seconds,eval_seconds,candidates,gt_inconsistent,consistent_mean,consistent_p99\n");
+    let mut csv = String::from("category,source,target,grid,status,mean,median,p95,p99,border_mean,border_count,cqc_05,seconds,eval_seconds,candidates,gt_inconsistent,consistent_mean,consistent_p99,polish_degrees\n");
     for r in rows {
         let _ = writeln!(
             csv,
-            "{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.4},{:.3},{:.3},{},{},{:.6},{:.6}",
+            "{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.4},{:.3},{:.3},{},{},{:.6},{:.6},{}",
             r.category,
             r.source,
             r.target,
@@ -307,7 +310,8 @@ fn write_tables(dir: &Path, rows: &[Row]) -> Result<()> {
             r.candidates,
             r.inconsistent,
             r.consistent_mean,
-            r.consistent_p99
+            r.consistent_p99,
+            r.polish_degrees.map(|d| format!("{d:.2}")).unwrap_or_default()
         );
     }
     std::fs::write(dir.join("results.csv"), csv)?;
