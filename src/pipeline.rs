@@ -658,6 +658,10 @@ pub const STAGE_REFINEMENT: &str = "spectral refinement";
 /// [`SelectionCriterion::DistortionExtremities`]).
 pub const STAGE_SELECTION: &str = "candidate selection";
 
+/// Progress stage name of the rotation polish ([`MatchOptions::polish_gate`]; only above its gate): the
+/// fraction of its coarse trial registrations run, then of the check at the finest level.
+pub const STAGE_POLISH: &str = "rotation polish";
+
 /// A progress callback mapping a sub-task's fraction `f` to `offset + width * f` of `progress`.
 fn progress_scaled<'p>(progress: &'p Progress<'p>, offset: f64, width: f64) -> impl Fn(&str, f64) -> bool + 'p {
     move |stage: &str, f: f64| progress.report(stage, offset + width * f).is_ok()
@@ -1281,13 +1285,20 @@ pub async fn match_prepared_async(
             }
             let before = best.symmetric_residual();
             let (mut current, mut current_residual, mut trials) = (rotation, before, 1);
+            // its own stage, in units of one coarse trial registration, the check at the finest level one more
+            let units = (6 * options.polish_turns.len() + 1) as f64;
             if before > gate {
+                let done = std::cell::Cell::new(0usize);
+                let report = |_: &str, _: f64| progress.report(STAGE_POLISH, done.get() as f64 / units).is_ok();
+                let polish_progress = Progress::new(&report);
+                polish_progress.report(STAGE_POLISH, 0.0)?;
                 for &degrees in &options.polish_turns {
                     let mut round_best: Option<(f64, Mat3)> = None;
                     for axis in [Vec3::X, -Vec3::X, Vec3::Y, -Vec3::Y, Vec3::Z, -Vec3::Z] {
                         let turned = Mat3::from_axis_angle(axis, degrees.to_radians()) * current;
-                        let r = shapes.residual(turned, engine, &hold_progress).await?;
+                        let r = shapes.residual(turned, engine, &polish_progress).await?;
                         trials += 1;
+                        done.set(done.get() + 1);
                         if round_best.is_none_or(|(b, _)| r < b) {
                             round_best = Some((r, turned));
                         }
@@ -1296,18 +1307,22 @@ pub async fn match_prepared_async(
                         (current, current_residual) = (turned, r);
                     }
                 }
+                progress.report(STAGE_POLISH, (units - 1.0) / units)?;
             }
             let (mut degrees, mut fine_residuals) = (0.0, None);
             if current_residual < before {
                 // the check of the polished rotation: both registrations run every level, the one with the
                 // smaller symmetric residual at the finest level is kept
                 let mut polished = optical_flow::Registrar::new(&rotate(&src.sphere, current), &source.faces, src_restart, &tgt.sphere, &target.faces, tgt_restart, &restart_opts)?;
+                let report = |_: &str, _: f64| progress.report(STAGE_POLISH, (units - 0.5) / units).is_ok();
+                let hold_polish = Progress::new(&report);
                 while !polished.is_done() {
-                    run_level(&mut polished, engine, &hold_progress).await?;
+                    run_level(&mut polished, engine, &hold_polish).await?;
                 }
                 while !best.is_done() {
-                    run_level(&mut best, engine, &hold_progress).await?;
+                    run_level(&mut best, engine, &hold_polish).await?;
                 }
+                progress.report(STAGE_POLISH, 1.0)?;
                 let fine = (best.symmetric_residual(), polished.symmetric_residual());
                 fine_residuals = Some(fine);
                 if fine.1 < fine.0 {

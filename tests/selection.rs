@@ -17,7 +17,7 @@ use std::path::PathBuf;
 use cubecorr::eval::GroundTruth;
 use cubecorr::evaluate::evaluate_forward;
 use cubecorr::mesh::io::{read_mesh_file, ReadOptions};
-use cubecorr::pipeline::{run, MatchOptions, SelectionCriterion};
+use cubecorr::pipeline::{run, MatchOptions, SelectionCriterion, STAGE_POLISH};
 use cubecorr::{Progress, TriMesh};
 
 fn tosca(rel: &str) -> PathBuf {
@@ -223,14 +223,24 @@ fn the_rotation_polish_mends_a_far_off_rotation() {
     }
     let read = |n: &str| read_mesh_file(&sumner(n), &ReadOptions::default()).expect("read").mesh;
     let (src, tgt) = (read("cat-06"), read("cat-07"));
+    let polish_fractions = std::cell::RefCell::new(Vec::new());
+    let record = |stage: &str, f: f64| {
+        if stage == STAGE_POLISH {
+            polish_fractions.borrow_mut().push(f);
+        }
+        true
+    };
     let mean_of = |options: &MatchOptions| {
-        let r = run(&src, &tgt, options, &Progress::none()).expect("match");
+        let r = run(&src, &tgt, options, &Progress::new(&record)).expect("match");
         let e = evaluate_forward(&tgt, &r.forward, &vec![false; r.forward.len()], &GroundTruth::Identity, &Progress::none()).expect("evaluate");
         (r.report, e.all.mean)
     };
     let (plain, plain_mean) = mean_of(&MatchOptions::default());
     assert!(plain.polish.is_none(), "the polish is off by default");
+    assert!(polish_fractions.borrow().is_empty());
     let (polished, polished_mean) = mean_of(&MatchOptions { polish_gate: Some(0.5), ..MatchOptions::default() });
+    let fractions = polish_fractions.borrow();
+    assert!(fractions.windows(2).all(|w| w[0] <= w[1]) && fractions.first() == Some(&0.0) && fractions.last() == Some(&1.0), "polish progress {fractions:?}");
     let p = polished.polish.expect("polish report");
     println!("cat-06 -> cat-07: mean NGE {plain_mean:.4} -> {polished_mean:.4}; polish {p:?}");
     assert!(p.residual_before > 0.5 && p.residual_after < p.residual_before, "{p:?}");
