@@ -3,11 +3,12 @@
 //!
 //! `cargo run --release --example rotation_polish_lab` with `PAIRS` (as candidate_lab: `cat-05:cat-07`
 //! Sumner, `david0:david1` TOSCA-5k), `STEPS` (comma-separated turn angles in degrees, `polish_turns`,
-//! default `20,10,5`) and `GATE` (`polish_gate`, default 0: every pair is polished). For each pair: the
-//! pipeline's result at the default options and with the polish, the mean / p95 / p99 NGE of both, the
+//! default `20,10,5`) and `GATE` (`polish_gate`, default 0: every pair is polished; the pipeline's default
+//! is 0.5). For each pair: the pipeline's result without the polish (`polish_gate` `None`, the other
+//! options at their defaults) and with it, the mean / p95 / p99 NGE of both, the
 //! angle of each kept rotation to the ground-truth rotation (the least-squares rotation of the source
 //! sphere's ground-truth points onto the target sphere's), the coarse residuals before and after the
-//! polish, the turn and the time.
+//! polish, the finest-level residuals of the check, the turn and the time.
 //!
 //! (docs/registration.md section 17 also quotes an earlier version of this laboratory that scored the turns
 //! on the first coarse level only, `LEVELS=1`, with turns of 30 / 15 / 8 deg.)
@@ -27,7 +28,7 @@ fn main() {
     let pairs = std::env::var("PAIRS").unwrap_or_else(|_| "cat-05:cat-07".into());
     let turns: Vec<f64> = std::env::var("STEPS").unwrap_or_else(|_| "20,10,5".into()).split(',').map(|s| s.parse().expect("degrees")).collect();
     let gate: f64 = std::env::var("GATE").ok().and_then(|s| s.parse().ok()).unwrap_or(0.0);
-    let plain = MatchOptions::default();
+    let plain = MatchOptions { polish_gate: None, ..MatchOptions::default() };
     let polished = MatchOptions { polish_gate: Some(gate), polish_turns: turns, ..MatchOptions::default() };
     for pair in pairs.split(',') {
         let (a, b) = pair.split_once(':').expect("a:b");

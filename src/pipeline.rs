@@ -156,13 +156,14 @@ pub struct MatchOptions {
     /// one, becomes the polished rotation. Both the kept and the polished rotation are then registered
     /// through every level and the one whose symmetric residual at the finest level is smaller is kept
     /// (on Sumner lion-06 -> 07 a turn lowers the coarse residual 0.592 -> 0.590 but ends at 0.528 against
-    /// 0.495, p99 NGE 0.17 -> 0.42 when taken). `None` = off (default).
-    /// Measured (docs/registration.md section 17, `rotation_polish_lab`, gate 0 on 25 Sumner pairs): every
-    /// pair with a residual above 0.5 gains (cat-06 -> 07 mean NGE 0.087 -> 0.033, p99 0.41 -> 0.11), the
-    /// pairs without tails (residuals under 0.16) change by at most 0.001; not yet measured on TOSCA, so not
-    /// on by default. Cost: one coarse registration per turn (18 at the default turns) and one more full
-    /// registration when a turn lowered the coarse residual, only above the gate.
-    /// Needs `selection_levels` between 1 and the number of levels minus 1.
+    /// 0.495, p99 NGE 0.17 -> 0.42 when taken). `None` = off. Default 0.5 (docs/registration.md section
+    /// 18): full runs, cube map, against `None`: Sumner cat mean NGE 0.0258 -> 0.0212 (border 0.0267 ->
+    /// 0.0233, p99 over 0.15 on 12 -> 6 pairs), lion 0.0219 -> 0.0217, TOSCA 0.0261 -> 0.0256 (3 pairs far
+    /// better, e.g. cat10 -> cat9 0.144 -> 0.044, one worse by 0.004); pairs below the gate (cat-01 -> 05 at
+    /// 0.32, the built-in sample pair at 0.005) get the same maps at no cost. Cost above the gate: one coarse
+    /// registration per turn (18 at the default turns) and one more full registration when a turn lowered
+    /// the coarse residual, about 8-10 s per Sumner pair natively. Needs `selection_levels` between 1 and
+    /// the number of levels minus 1.
     pub polish_gate: Option<f64>,
     /// Turn angles of the rotation polish ([`MatchOptions::polish_gate`]), degrees, one round each, each
     /// finite and positive. Default `[20, 10, 5]`.
@@ -246,7 +247,7 @@ impl Default for MatchOptions {
             channels: ChannelKind::default(),
             selection: SelectionCriterion::default(),
             realign: 1,
-            polish_gate: None,
+            polish_gate: Some(0.5),
             polish_turns: vec![20.0, 10.0, 5.0],
             sphere_distortion: 0.1,
             landmark_weight: 0.0,

@@ -214,7 +214,7 @@ fn the_second_gate_leaves_out_a_half_turn_after_the_coarse_levels() {
 #[test]
 fn the_rotation_polish_mends_a_far_off_rotation() {
     // Sumner cat-06 -> cat-07 (identity ground truth): the kept rotation is about 22 deg from the
-    // ground-truth rotation and its coarse residual 0.87 is above the gate of 0.5; the polish turns it by
+    // ground-truth rotation and its coarse residual 0.87 is above the default gate of 0.5; the polish turns it by
     // about 18 deg (measured: mean NGE 0.087 -> 0.033, p99 0.41 -> 0.12; docs/registration.md section 17)
     let sumner = |n: &str| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/sumner")).join(format!("{n}.obj"));
     if !sumner("cat-06").exists() {
@@ -235,10 +235,11 @@ fn the_rotation_polish_mends_a_far_off_rotation() {
         let e = evaluate_forward(&tgt, &r.forward, &vec![false; r.forward.len()], &GroundTruth::Identity, &Progress::none()).expect("evaluate");
         (r.report, e.all.mean)
     };
-    let (plain, plain_mean) = mean_of(&MatchOptions::default());
-    assert!(plain.polish.is_none(), "the polish is off by default");
+    let (plain, plain_mean) = mean_of(&MatchOptions { polish_gate: None, ..MatchOptions::default() });
+    assert!(plain.polish.is_none(), "the polish was off");
     assert!(polish_fractions.borrow().is_empty());
-    let (polished, polished_mean) = mean_of(&MatchOptions { polish_gate: Some(0.5), ..MatchOptions::default() });
+    assert_eq!(MatchOptions::default().polish_gate, Some(0.5));
+    let (polished, polished_mean) = mean_of(&MatchOptions::default());
     let fractions = polish_fractions.borrow();
     assert!(fractions.windows(2).all(|w| w[0] <= w[1]) && fractions.first() == Some(&0.0) && fractions.last() == Some(&1.0), "polish progress {fractions:?}");
     let p = polished.polish.expect("polish report");
@@ -265,7 +266,7 @@ fn the_rotation_polish_keeps_a_rotation_whose_full_registration_fits_better() {
     let read = |n: &str| read_mesh_file(&sumner(n), &ReadOptions::default()).expect("read").mesh;
     let (src, tgt) = (read("lion-06"), read("lion-07"));
     let plain = run(&src, &tgt, &MatchOptions { polish_gate: None, ..MatchOptions::default() }, &Progress::none()).expect("match");
-    let polished = run(&src, &tgt, &MatchOptions { polish_gate: Some(0.5), ..MatchOptions::default() }, &Progress::none()).expect("match");
+    let polished = run(&src, &tgt, &MatchOptions::default(), &Progress::none()).expect("match");
     let p = polished.report.polish.clone().expect("polish report");
     println!("lion-06 -> lion-07: polish {p:?}");
     assert!(p.residual_before > 0.5 && p.residual_after < p.residual_before, "the pair no longer exercises the check: {p:?}");
