@@ -241,3 +241,29 @@ fn eval_writes_the_error_of_every_correspondence_and_leaves_out_jumping_ones() {
     assert!(line("all").contains(&format!("n={n}")), "{stdout}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn bench_names_missing_data_and_bad_arguments() {
+    let dir = temp_dir("bench-args");
+    let out_dir = dir.join("out");
+    let bench = |extra: &[&str]| {
+        let mut args: Vec<&std::ffi::OsStr> = vec!["bench".as_ref(), "--data".as_ref(), dir.as_os_str(), "-o".as_ref(), out_dir.as_os_str()];
+        args.extend(extra.iter().map(|a| std::ffi::OsStr::new(*a)));
+        run(&args)
+    };
+    // an empty data directory: the line names what is missing, nothing is written
+    let line = one_line_failure(&bench(&[]), "bench on an empty directory", true);
+    assert!(line.contains("not found") && line.contains("sumner") && line.contains("test_pairs.txt"), "{line}");
+    let line = one_line_failure(&bench(&["--set", "tosca"]), "bench --set tosca on an empty directory", true);
+    assert!(line.contains("test_pairs.txt") && !line.contains(&dir.join("sumner").display().to_string()), "{line}");
+    assert!(!out_dir.join("results.csv").exists());
+    let line = one_line_failure(&bench(&["--set", "bunnies"]), "bench --set bunnies", true);
+    assert!(line.contains("set") && line.contains("bunnies"), "{line}");
+    let line = one_line_failure(&bench(&["--grid", "hexagonal"]), "bench --grid hexagonal", true);
+    assert!(line.contains("grid") && line.contains("hexagonal"), "{line}");
+    // data present but no pair passes the filter
+    std::fs::create_dir_all(dir.join("sumner")).unwrap();
+    let line = one_line_failure(&bench(&["--set", "sumner", "--filter", "cat-01"]), "bench with no pair", true);
+    assert!(line.contains("no pair") && line.contains("cat-01"), "{line}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

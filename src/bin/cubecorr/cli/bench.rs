@@ -69,8 +69,21 @@ fn name_of(p: &Path) -> String {
 }
 
 fn pairs(args: &Args) -> Result<Vec<Pair>> {
+    let bad = |name: &'static str, message: String| cubecorr::Error::InvalidOption { name, message };
+    if !["all", "sumner", "tosca"].contains(&args.set.as_str()) {
+        return Err(bad("set", format!("expected sumner, tosca or all, got {:?}", args.set)));
+    }
     let mut out = Vec::new();
     let want = |s: &str| args.set == "all" || args.set == s;
+    // a set named alone must be there; under `all`, at least one of them
+    let sets = [("sumner", args.data.join("sumner")), ("tosca", args.data.join("tosca5k").join("test_pairs.txt"))];
+    let missing: Vec<String> = sets.iter().filter(|(s, path)| want(s) && !path.exists()).map(|(_, path)| path.display().to_string()).collect();
+    if missing.len() == sets.iter().filter(|(s, _)| want(s)).count() {
+        return Err(cubecorr::Error::Io(format!(
+            "bench: no data: {} not found (--data names the directory with sumner/ and tosca5k/, default ../shared/data from the working directory)",
+            missing.join(" and ")
+        )));
+    }
     if want("sumner") {
         for animal in ["cat", "lion"] {
             let mut n = 0;
@@ -161,16 +174,24 @@ pub fn run(args: Args) -> Result<i32> {
     let grids: Vec<(Grid, &'static str)> = match args.grid.as_str() {
         "cube" => vec![(Grid::Cube, "cube")],
         "equirect" => vec![(Grid::Equirect, "equirect")],
-        _ => vec![(Grid::Cube, "cube"), (Grid::Equirect, "equirect")],
+        "both" => vec![(Grid::Cube, "cube"), (Grid::Equirect, "equirect")],
+        other => return Err(cubecorr::Error::InvalidOption { name: "grid", message: format!("expected cube, equirect or both, got {other:?}") }),
     };
     let mut base = cubecorr::pipeline::MatchOptions::from_json(args.options.as_deref().unwrap_or("{}"))?;
     if let Some(f) = args.flow {
         base.flow = f.into();
     }
+    let list = pairs(&args)?;
+    if list.is_empty() {
+        let message = match &args.filter {
+            Some(f) => format!("no pair of the data in {} matches {f:?}", args.data.display()),
+            None => format!("no pair found in {} (set {})", args.data.display(), args.set),
+        };
+        return Err(cubecorr::Error::InvalidOption { name: "filter", message });
+    }
     let mut engine = FlowEngine::new_blocking(base.flow)?;
     print_flow_notices(engine.notices());
     eprintln!("bench: flow on {}{}", engine.device(), engine.adapter_name().map(|a| format!(" (adapter {a})")).unwrap_or_default());
-    let list = pairs(&args)?;
     eprintln!("bench: {} pairs x {} grids", list.len(), grids.len());
     let mut prepared: BTreeMap<PathBuf, std::result::Result<PreparedShape, String>> = BTreeMap::new();
     let mut table: Option<(PathBuf, DistanceTable)> = None;
