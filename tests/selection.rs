@@ -211,18 +211,23 @@ fn the_second_gate_leaves_out_a_half_turn_after_the_coarse_levels() {
     assert!(mean < 0.05, "cat0 -> cat8: mean NGE {mean}");
 }
 
+/// The Sumner meshes `a` and `b` (e.g. `cat-06`), or `None` (printed) when the data are not there.
+fn sumner_pair(a: &str, b: &str) -> Option<(TriMesh, TriMesh)> {
+    let path = |n: &str| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/sumner")).join(format!("{n}.obj"));
+    if !path(a).exists() || !path(b).exists() {
+        println!("{} or {} not found, skipping", path(a).display(), path(b).display());
+        return None;
+    }
+    let read = |n: &str| read_mesh_file(&path(n), &ReadOptions::default()).expect("read").mesh;
+    Some((read(a), read(b)))
+}
+
 #[test]
 fn the_rotation_polish_mends_a_far_off_rotation() {
     // Sumner cat-06 -> cat-07 (identity ground truth): the kept rotation is about 22 deg from the
     // ground-truth rotation and its coarse residual 0.87 is above the default gate of 0.5; the polish turns it by
     // about 18 deg (measured: mean NGE 0.087 -> 0.033, p99 0.41 -> 0.12; docs/registration.md section 17)
-    let sumner = |n: &str| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/sumner")).join(format!("{n}.obj"));
-    if !sumner("cat-06").exists() {
-        println!("{} not found, skipping", sumner("cat-06").display());
-        return;
-    }
-    let read = |n: &str| read_mesh_file(&sumner(n), &ReadOptions::default()).expect("read").mesh;
-    let (src, tgt) = (read("cat-06"), read("cat-07"));
+    let Some((src, tgt)) = sumner_pair("cat-06", "cat-07") else { return };
     let polish_fractions = std::cell::RefCell::new(Vec::new());
     let record = |stage: &str, f: f64| {
         if stage == STAGE_POLISH {
@@ -258,13 +263,7 @@ fn the_rotation_polish_keeps_a_rotation_whose_full_registration_fits_better() {
     // registration from it ends with a larger residual (0.528 against 0.495) and a worse map (measured: p99
     // NGE 0.17 -> 0.42 when it was taken); the check at the finest level keeps the rotation, so the map is
     // the one without the polish
-    let sumner = |n: &str| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/sumner")).join(format!("{n}.obj"));
-    if !sumner("lion-06").exists() {
-        println!("{} not found, skipping", sumner("lion-06").display());
-        return;
-    }
-    let read = |n: &str| read_mesh_file(&sumner(n), &ReadOptions::default()).expect("read").mesh;
-    let (src, tgt) = (read("lion-06"), read("lion-07"));
+    let Some((src, tgt)) = sumner_pair("lion-06", "lion-07") else { return };
     let plain = run(&src, &tgt, &MatchOptions { polish_gate: None, ..MatchOptions::default() }, &Progress::none()).expect("match");
     let polished = run(&src, &tgt, &MatchOptions::default(), &Progress::none()).expect("match");
     let p = polished.report.polish.clone().expect("polish report");
