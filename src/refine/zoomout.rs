@@ -201,6 +201,8 @@ pub fn zoomout(
     let mut embedding = Vec::new();
     progress.report(stage, 0.0)?;
     for (round, &k) in sizes.iter().enumerate() {
+        // the previous round's embedding is not needed any more: freed before this round's buffers are made
+        drop(std::mem::take(&mut embedding));
         let c = functional_map(source, target, &current, k);
         embedding = embed(source, &c, k);
         nearest_rows(target, anchors.map(|a| (a.source, a.target)), w, &embedding, k, k >= opts.descent_from, &mut current);
@@ -243,6 +245,9 @@ pub fn zoomout_pair(
     let (mut fwd_embedding, mut bwd_embedding) = (Vec::new(), Vec::new());
     progress.report(stage, 0.0)?;
     for (round, &k) in sizes.iter().enumerate() {
+        // the previous round's embeddings (n x k each) are not needed any more: freed before this round's
+        // gathered rows and embeddings are made, so that at most two such buffers live at once
+        drop((std::mem::take(&mut fwd_embedding), std::mem::take(&mut bwd_embedding)));
         let (mut c_st, mut c_ts) = both(|| functional_map(source, target, &fwd, k), || functional_map(target, source, &bwd, k));
         if opts.bidirectional {
             // entry (r, q) of C_ST and entry (q, r) of C_TS both become their mean (each is read only here)
