@@ -1003,12 +1003,17 @@ struct CoarseTrial<'a> {
     levels: usize,
 }
 
-impl CoarseTrial<'_> {
+impl<'a> CoarseTrial<'a> {
+    /// A registration (every level still to run) of the source sphere turned by `rotation`.
+    fn registrar(&self, rotation: Mat3) -> Result<optical_flow::Registrar<'a>> {
+        let start = rotate(self.src_sphere, rotation);
+        optical_flow::Registrar::new(&start, &self.source.faces, self.src_channels, self.tgt_sphere, &self.target.faces, self.tgt_channels, self.opts)
+    }
+
     /// The symmetric residual after registering the source sphere turned by `rotation` through the coarse
     /// levels on `engine`.
     async fn residual(&self, rotation: Mat3, engine: &mut FlowEngine, progress: &Progress<'_>) -> Result<f64> {
-        let start = rotate(self.src_sphere, rotation);
-        let mut reg = optical_flow::Registrar::new(&start, &self.source.faces, self.src_channels, self.tgt_sphere, &self.target.faces, self.tgt_channels, self.opts)?;
+        let mut reg = self.registrar(rotation)?;
         for _ in 0..self.levels {
             run_level(&mut reg, engine, progress).await?;
         }
@@ -1314,7 +1319,7 @@ pub async fn match_prepared_async(
             if current_residual < before {
                 // the check of the polished rotation: both registrations run every level, the one with the
                 // smaller symmetric residual at the finest level is kept
-                let mut polished = optical_flow::Registrar::new(&rotate(&src.sphere, current), &source.faces, src_restart, &tgt.sphere, &target.faces, tgt_restart, &restart_opts)?;
+                let mut polished = shapes.registrar(current)?;
                 let report = |_: &str, _: f64| progress.report(STAGE_POLISH, (units - 0.5) / units).is_ok();
                 let hold_polish = Progress::new(&report);
                 while !polished.is_done() {
