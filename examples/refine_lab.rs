@@ -4,8 +4,13 @@
 //! `cargo run --release --example refine_lab` with `PAIRS` (default `cat-01:cat-05,lion-01:lion-05`), `K`
 //! (eigenpairs of the larger bases, default 200), `OPTIONS` (MatchOptions JSON of the registration; the
 //! refinement is always run here), `STEP`, `DESCENT` (ZoomOutOptions::step, descent_from of the larger
-//! refinements; default 10 and exact), `TRUTH` (also start at the
-//! ground truth). Prints, for the pipeline's refinement (bidirectional
+//! refinements; default the pipeline's step and exact), `TRUTH` (also start at the
+//! ground truth), `ANCHOR_TRUTH` (also anchor on the ground truth: source vertex `i` at the target sphere's
+//! vertex `i`, Sumner only), `PASSES` (a list: the library's re-anchored passes,
+//! `ZoomOutOptions::reanchor_passes`, with `REW` and `RESTEP` as their weight and step), `REANCHOR` (that many
+//! passes by hand, the backward map anchored on the forward one; `REW`, `RESTEP`, `REK_START`, `REK_END` of
+//! every pass but the last, `REDESCENT`), `ONLY_K` (skip the 100-eigenpair basis). docs/registration.md
+//! sections 17 and 19. Prints, for the pipeline's refinement (bidirectional
 //! ZoomOut from the registration's nearest-vertex maps, anchored on the registered spheres) and for the
 //! same refinement started at the ground truth (with and without anchors, with 100 and `K` eigenpairs), the
 //! mean / p95 / p99 NGE and how the error is spread.
@@ -58,7 +63,8 @@ fn main() {
         let anchors = Anchors { source: &result.source_sphere, target: &result.target_sphere };
         let ident_f: Vec<usize> = (0..ms.vertex_count()).collect();
         let ident_b: Vec<usize> = (0..mt.vertex_count()).collect();
-        for (k, label) in [(100, "100"), (kbig, "K")] {
+        let sizes: Vec<(usize, &str)> = if std::env::var("ONLY_K").is_ok() { vec![(kbig, "K")] } else { vec![(100, "100"), (kbig, "K")] };
+        for (k, label) in sizes {
             let (bs, bt) = if k == 100 {
                 let mass = HksOptions::default().mass;
                 (SpectralBasis::new(&src.eigenpairs, &ms.normalized_unit_area().0, mass), SpectralBasis::new(&tgt.eigenpairs, &mt.normalized_unit_area().0, mass))
@@ -79,6 +85,54 @@ fn main() {
             };
             let w = opts.zoomout.anchor_weight;
             line(&format!("k {label}: refined"), &run(&result.forward_vertices, &result.backward_vertices, w));
+            if std::env::var("ANCHOR_TRUTH").is_ok() {
+                // Oracle: the anchors of the ground truth (source vertex i at the target sphere's point of its
+                // true image), from the registration's maps and from the truth.
+                let moved: Vec<_> = (0..ms.vertex_count()).map(|i| result.target_sphere[i]).collect();
+                let oracle = Anchors { source: &moved, target: &result.target_sphere };
+                let z = ZoomOutOptions { anchor_weight: w, reanchor_passes: 0, ..zo.clone() };
+                let m = zoomout_pair(&bs, &bt, &result.forward_vertices, &result.backward_vertices, Some(oracle), &z, &Progress::none(), "z").unwrap().0.vertices;
+                line(&format!("k {label}: truth anchors"), &m);
+                let m = zoomout_pair(&bs, &bt, &ident_f, &ident_b, Some(oracle), &z, &Progress::none(), "z").unwrap().0.vertices;
+                line(&format!("k {label}: truth anchors+start"), &m);
+            }
+            let passes: usize = env("REANCHOR", 0);
+            if passes > 0 {
+                let z0 = ZoomOutOptions { anchor_weight: w, reanchor_passes: 0, ..zo.clone() };
+                let rew: f64 = std::env::var("REW").ok().and_then(|s| s.parse().ok()).unwrap_or(w);
+                let z1 = ZoomOutOptions {
+                    k_start: env("REK_START", zo.k_start).min(k),
+                    descent_from: env("REDESCENT", zo.descent_from),
+                    step: env("RESTEP", zo.step),
+                    anchor_weight: rew,
+                    ..z0.clone()
+                };
+                let z_mid = ZoomOutOptions { k_end: env("REK_END", z1.k_end), ..z1.clone() };
+                let (mut f, mut b) = (result.forward_vertices.clone(), result.backward_vertices.clone());
+                for p in 0..=passes {
+                    let moved: Vec<_> = if p == 0 { result.source_sphere.clone() } else { (0..ms.vertex_count()).map(|i| result.target_sphere[f[i]]).collect() };
+                    let a = Anchors { source: &moved, target: &result.target_sphere };
+                    let t = std::time::Instant::now();
+                    let (rf, rb) = zoomout_pair(&bs, &bt, &f, &b, Some(a), if p == 0 { &z0 } else if p == passes { &z1 } else { &z_mid }, &Progress::none(), "z").unwrap();
+                    f = rf.vertices;
+                    b = rb.vertices;
+                    line(&format!("k {label}: reanchor pass {p} ({:.2} s)", t.elapsed().as_secs_f64()), &f);
+                }
+            }
+            if let Ok(list) = std::env::var("PASSES") {
+                // the library's re-anchored passes (ZoomOutOptions::reanchor_passes), symmetric anchors
+                for passes in list.split(',').map(|p| p.parse::<usize>().expect("PASSES")) {
+                    let z = ZoomOutOptions {
+                        reanchor_passes: passes,
+                        reanchor_step: env("RESTEP", zo.reanchor_step),
+                        reanchor_weight: std::env::var("REW").ok().and_then(|s| s.parse().ok()).unwrap_or(zo.reanchor_weight),
+                        ..zo.clone()
+                    };
+                    let t = std::time::Instant::now();
+                    let m = zoomout_pair(&bs, &bt, &result.forward_vertices, &result.backward_vertices, Some(anchors), &z, &Progress::none(), "z").unwrap().0.vertices;
+                    line(&format!("k {label}: {passes} passes ({:.2} s)", t.elapsed().as_secs_f64()), &m);
+                }
+            }
             if std::env::var("TRUTH").is_ok() {
                 line(&format!("k {label}: from truth, w {w}"), &run(&ident_f, &ident_b, w));
                 line(&format!("k {label}: from truth, w 0"), &run(&ident_f, &ident_b, 0.0));

@@ -189,8 +189,9 @@ pub struct MatchOptions {
     pub refinement: Refinement,
     /// Parameters of the ZoomOut refinement of the returned maps ([`crate::refine::ZoomOutOptions`]).
     /// [`prepare`] solves for `max(hks_eigenpairs, zoomout.k_end)` eigenpairs when the refinement is
-    /// `zoomout` (at most 2000). Default [`ZoomOutOptions::default`]: 20 ... 200 eigenfunctions by 10, the
-    /// search a descent on the mesh from 60 on (docs/registration.md section 17).
+    /// `zoomout` (at most 2000). Default [`ZoomOutOptions::default`]: 20 ... 200 eigenfunctions by 20,
+    /// anchored on the registered spheres, the search a descent on the mesh from 40 on, then four passes
+    /// anchored on the previous pass's maps (docs/registration.md sections 17 and 19).
     pub zoomout: ZoomOutOptions,
     /// Parameters of the ZoomOut refinement inside the candidate selection
     /// ([`SelectionCriterion::RefinedCurvature`], [`SelectionCriterion::ExtremitiesOrRefinedDistortion`]):
@@ -200,10 +201,11 @@ pub struct MatchOptions {
     pub selection_zoomout: ZoomOutOptions,
 }
 
-/// The default of [`MatchOptions::selection_zoomout`]: [`ZoomOutOptions::default`] up to 100
-/// eigenfunctions, every search exact.
+/// The default of [`MatchOptions::selection_zoomout`]: one pass of 20 ... 100 eigenfunctions by 10, every
+/// search exact, anchor weight 5 (the refinement the selection was measured with, docs/registration.md
+/// sections 11-16).
 pub fn selection_zoomout_default() -> ZoomOutOptions {
-    ZoomOutOptions { k_end: 100, descent_from: usize::MAX, ..ZoomOutOptions::default() }
+    ZoomOutOptions { k_end: 100, step: 10, descent_from: usize::MAX, reanchor_passes: 0, ..ZoomOutOptions::default() }
 }
 
 /// How the dense maps are refined after the registration.

@@ -78,7 +78,8 @@ fn zoomout_repairs_a_perturbed_identity_map() {
         100.0 * exact_before,
         100.0 * exact
     );
-    // measured: identity on 4.6% -> 87.9% of the vertices, mean distance 0.048 -> 0.0048
+    // measured: identity on 4.6% -> 86.4% of the vertices, mean distance 0.048 -> 0.0059 (the descent from 40
+    // on; 87.9% and 0.0048 with it from 60)
     assert!(exact > 0.8, "identity recovered on {exact}");
     assert!(after < 0.2 * before, "mean distance {before} -> {after}");
     // the surface points are the chosen vertices themselves
@@ -98,7 +99,7 @@ fn zoomout_pair_shares_one_functional_map() {
     let b = basis(&mesh, 60);
     let forward = perturbed_identity(&mesh, 6, 0x9e3779b97f4a7c15);
     let backward: Vec<usize> = (0..mesh.vertex_count()).collect();
-    let together = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 0.0, bidirectional: true, descent_from: usize::MAX };
+    let together = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 0.0, bidirectional: true, descent_from: usize::MAX, ..ZoomOutOptions::default() };
     let apart = ZoomOutOptions { bidirectional: false, ..together.clone() };
     let p = Progress::none();
     let (f_together, b_together) = zoomout_pair(&b, &b, &forward, &backward, None, &together, &p, "t").expect("pair");
@@ -153,6 +154,49 @@ fn the_descent_search_finds_what_the_exact_search_finds() {
 }
 
 #[test]
+fn reanchored_passes_walk_away_from_misplaced_anchors() {
+    // two copies of a shape (the truth is the identity) with anchors misplaced as by a registration that is
+    // off by a rigid turn of 0.25 rad: the first pass stays near the anchors' map, each re-anchored pass
+    // starts from where the previous one ended and gets nearer the identity, for both maps
+    let mesh = creature(&CreatureParams::default(), 40);
+    let b = basis(&mesh, 60);
+    let unit = mesh.normalized_unit_area().0;
+    let turn = cubecorr::math::Mat3::from_axis_angle(cubecorr::math::Vec3::new(0.3, 1.0, 0.2).normalize(), 0.25);
+    let turned: Vec<_> = unit.positions.iter().map(|&p| turn * p).collect();
+    let nearest = |from: &[cubecorr::math::Vec3], among: &[cubecorr::math::Vec3]| -> Vec<usize> {
+        from.iter()
+            .map(|&p| (0..among.len()).min_by(|&a, &c| (among[a] - p).length_squared().total_cmp(&(among[c] - p).length_squared())).unwrap())
+            .collect()
+    };
+    let (forward, backward) = (nearest(&turned, &unit.positions), nearest(&unit.positions, &turned));
+    let anchors = cubecorr::refine::Anchors { source: &turned, target: &unit.positions };
+    let once = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 20.0, reanchor_weight: 20.0, reanchor_passes: 0, ..ZoomOutOptions::default() };
+    let p = Progress::none();
+    let run = |passes: usize| zoomout_pair(&b, &b, &forward, &backward, Some(anchors), &ZoomOutOptions { reanchor_passes: passes, ..once.clone() }, &p, "t").expect("pair");
+    let errors: Vec<(f64, f64)> = [0, 2, 4].iter().map(|&n| { let (f, bw) = run(n); (mean_distance(&mesh, &f.vertices), mean_distance(&mesh, &bw.vertices)) }).collect();
+    println!("mean distance to the identity, forward / backward: start {:.4} / {:.4}, passes 0, 2, 4: {errors:.4?} sqrt(area)", mean_distance(&mesh, &forward), mean_distance(&mesh, &backward));
+    // measured: 0.0077 / 0.0078 after one pass, 0.0016 / 0.0015 after two more and after four more
+    assert!(errors[1].0 < 0.5 * errors[0].0 && errors[1].1 < 0.5 * errors[0].1, "two passes: {errors:?}");
+    assert!(errors[2].0 < 1.05 * errors[1].0 && errors[2].1 < 1.05 * errors[1].1, "four passes: {errors:?}");
+    // without anchors there is nothing to re-anchor: the passes are not run
+    let plain = ZoomOutOptions { anchor_weight: 0.0, ..once.clone() };
+    let (a, _) = zoomout_pair(&b, &b, &forward, &backward, Some(anchors), &plain, &p, "t").expect("plain");
+    let (c, _) = zoomout_pair(&b, &b, &forward, &backward, Some(anchors), &ZoomOutOptions { reanchor_passes: 4, ..plain }, &p, "t").expect("plain");
+    assert_eq!(a.vertices, c.vertices);
+    // the progress of all passes together rises to 1
+    let seen = std::cell::RefCell::new(Vec::new());
+    let callback = |_: &str, f: f64| {
+        seen.borrow_mut().push(f);
+        true
+    };
+    zoomout_pair(&b, &b, &forward, &backward, Some(anchors), &ZoomOutOptions { reanchor_passes: 2, ..once.clone() }, &Progress::new(&callback), "t").expect("pair");
+    let seen = seen.into_inner();
+    assert!(seen.windows(2).all(|w| w[0] <= w[1]) && seen.last() == Some(&1.0), "{seen:?}");
+    // the start, the six rounds of the first pass (10 ... 60 by 10), four of each later one (10, 30, 50, 60)
+    assert_eq!(seen.len(), 1 + 6 + 2 * 4, "{seen:?}");
+}
+
+#[test]
 fn zoomout_rejects_bad_input() {
     let mesh = creature(&CreatureParams::default(), 24);
     let b = basis(&mesh, 20);
@@ -160,7 +204,15 @@ fn zoomout_rejects_bad_input() {
     let ok = ZoomOutOptions { k_start: 5, k_end: 20, step: 5, anchor_weight: 0.0, ..ZoomOutOptions::default() };
     assert!(zoomout(&b, &b, &vec![0; n - 1], None, &ok, &Progress::none(), "t").is_err());
     assert!(zoomout(&b, &b, &vec![n; n], None, &ok, &Progress::none(), "t").is_err());
-    for bad in [ZoomOutOptions { step: 0, ..ok.clone() }, ZoomOutOptions { k_start: 30, ..ok.clone() }, ZoomOutOptions { k_start: 0, ..ok }] {
+    for bad in [
+        ZoomOutOptions { step: 0, ..ok.clone() },
+        ZoomOutOptions { k_start: 30, ..ok.clone() },
+        ZoomOutOptions { k_start: 0, ..ok.clone() },
+        ZoomOutOptions { reanchor_step: 0, ..ok.clone() },
+        ZoomOutOptions { reanchor_weight: f64::NAN, ..ok.clone() },
+        ZoomOutOptions { reanchor_weight: -1.0, ..ok.clone() },
+        ZoomOutOptions { reanchor_passes: cubecorr::refine::MAX_REANCHOR_PASSES + 1, ..ok.clone() },
+    ] {
         assert!(zoomout(&b, &b, &(0..n).collect::<Vec<_>>(), None, &bad, &Progress::none(), "t").is_err(), "{bad:?}");
     }
     let id: Vec<usize> = (0..n).collect();
@@ -175,16 +227,26 @@ fn refinement_improves_the_sample_pair() {
     let (a, b) = (sample("creature-walk").expect("sample"), sample("creature-sit").expect("sample"));
     let base = MatchOptions { levels: vec![16, 32, 64], ..MatchOptions::default() };
     let mut means = Vec::new();
-    let independent = ZoomOutOptions { bidirectional: false, ..ZoomOutOptions::default() };
-    for (refinement, zoomout) in [(Refinement::None, ZoomOutOptions::default()), (Refinement::Zoomout, independent), (Refinement::Zoomout, ZoomOutOptions::default())] {
+    // one pass by 10 (the tenth session's refinement), the maps apart and together, then the default
+    let one_pass = ZoomOutOptions { step: 10, descent_from: 60, reanchor_passes: 0, ..ZoomOutOptions::default() };
+    let independent = ZoomOutOptions { bidirectional: false, ..one_pass.clone() };
+    for (refinement, zoomout) in [
+        (Refinement::None, ZoomOutOptions::default()),
+        (Refinement::Zoomout, independent),
+        (Refinement::Zoomout, one_pass),
+        (Refinement::Zoomout, ZoomOutOptions::default()),
+    ] {
         let r = run(&a, &b, &MatchOptions { refinement, zoomout: zoomout.clone(), ..base.clone() }, &Progress::none()).expect("run");
         let e = evaluate_forward(&b, &r.forward, &vec![false; a.vertex_count()], &GroundTruth::Identity, &Progress::none())
             .expect("evaluate");
-        println!("{refinement:?} (bidirectional {}): mean NGE {:.4} p95 {:.4} p99 {:.4}, changed {:?}", zoomout.bidirectional, e.all.mean, e.all.p95, e.all.p99, r.report.refinement_changed);
+        println!("{refinement:?} (bidirectional {}, re-anchored passes {}): mean NGE {:.4} p95 {:.4} p99 {:.4}, changed {:?}", zoomout.bidirectional, zoomout.reanchor_passes, e.all.mean, e.all.p95, e.all.p99, r.report.refinement_changed);
         means.push((e.all.mean, e.all.p99));
     }
-    // measured (anchor weight 5): mean 0.0133 -> 0.0043 (maps refined apart) / 0.0030 (together), p99 0.044 ->
-    // 0.040 / 0.024 (without the anchors p99 rose to 0.16: parts of a leg went to the mirror leg)
+    // measured (anchor weight 5, 200 eigenfunctions): mean 0.0133 -> 0.0030 (one pass, maps refined apart) /
+    // 0.0026 (together) / 0.0024 (together, four re-anchored passes), p99 0.044 -> 0.025 / 0.022 / 0.021
+    // (without the anchors p99 rose to 0.16: parts of a leg went to the mirror leg). The re-anchored passes
+    // are measured with the maps refined together: refined apart, they raise p99 (docs/registration.md
+    // section 19).
     for refined in &means[1..] {
         assert!(refined.0 < 0.6 * means[0].0, "mean NGE (none, apart, together) {means:?}");
         assert!(refined.1 < means[0].1, "p99 NGE (none, apart, together) {means:?}");

@@ -6,4 +6,4 @@ pub mod kd_tree;
 pub mod zoomout;
 
 pub use kd_tree::KdTree;
-pub use zoomout::{vertex_points, zoomout, zoomout_pair, Anchors, SpectralBasis, ZoomOutMap, ZoomOutOptions};
+pub use zoomout::{vertex_points, zoomout, zoomout_pair, Anchors, SpectralBasis, ZoomOutMap, ZoomOutOptions, MAX_REANCHOR_PASSES};

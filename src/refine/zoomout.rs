@@ -17,6 +17,11 @@
 //! (the point whose interpolated coordinates are nearest) was measured worse than the vertex itself (horse0
 //! -> horse15: mean NGE 0.0222 vs 0.0199; built-in sample pair 0.0068 vs 0.0049) and is not offered.
 //!
+//! With anchors (positions of both shapes in one frame, [`Anchors`]; for the pipeline the registered
+//! spheres) each search also weighs how far the candidate is from where the anchors put the vertex. After
+//! this first pass, [`ZoomOutOptions::reanchor_passes`] more passes run the rounds again, each anchored on
+//! the previous pass's maps: the anchors then stop pulling the map back towards the registration's errors.
+//!
 //! The method assumes the shapes are close to isometric (their eigenfunctions then correspond through a
 //! nearly orthogonal `C`); it keeps the global choice of the input map (a map onto the mirror image stays
 //! one) and improves its local accuracy.
@@ -32,6 +37,9 @@ use super::kd_tree::KdTree;
 use crate::operators::dense::dense_product;
 use faer::{Accum, MatMut, MatRef};
 
+/// Most re-anchored passes [`ZoomOutOptions::check`] accepts.
+pub const MAX_REANCHOR_PASSES: usize = 50;
+
 /// Parameters of [`zoomout`]. Basis sizes count eigenfunctions, the constant one included.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -43,7 +51,9 @@ pub struct ZoomOutOptions {
     /// pipeline solves for these eigenpairs with the HKS's, the eigensolve about 3x as long as for 100: 0.7-0.9
     /// s instead of 0.25 s per shape of 7 207 vertices).
     pub k_end: usize,
-    /// Growth of the basis per round (>= 1). Default 10: 19 rounds from 20 to 200.
+    /// Growth of the basis per round (>= 1). Default 20: 10 rounds from 20 to 200 (docs/registration.md
+    /// section 19: with the re-anchored passes after it, the first pass by 20 ends where one by 10 does, at
+    /// a third of the time).
     pub step: usize,
     /// Weight `w` of the anchor term (see [`Anchors`]): the search minimises
     /// `|Phi_S[i] C - Phi_T[j]|^2 + w^2 |a_S[i] - a_T[j]|^2`, with `Phi` the eigenfunctions of the unit-area
@@ -71,18 +81,51 @@ pub struct ZoomOutOptions {
     /// share an edge with it), until the current vertex is nearer than all its neighbours. Past the first
     /// rounds the map moves by a few edges per round, so the descent finds what the exact search finds at a
     /// small part of its cost, which grows with the dimension `k + 3`. `usize::MAX` = always exact. Default
-    /// 60 (docs/registration.md section 17).
+    /// 40 (docs/registration.md sections 17 and 19).
     pub descent_from: usize,
+    /// Passes after the first, each anchored on the previous pass's maps instead of the given anchors
+    /// (only with anchors and `anchor_weight > 0`). Pass `p >= 1` starts from the previous pass's maps and
+    /// runs the rounds `k_start, k_start + reanchor_step, ... k_end` again, every search a descent, with
+    /// weight [`ZoomOutOptions::reanchor_weight`], and anchors that move with the maps: source vertex `i`
+    /// is anchored at the target anchor of the vertex the previous pass sent it to, `a_T[T(i)]`, and looks
+    /// among the target anchors `a_T`; in [`zoomout_pair`] target vertex `j` is anchored at `a_S[B(j)]` and
+    /// looks among `a_S`. The given anchors (for the pipeline: the registered spheres) hold the first pass
+    /// to the registration; the later passes hold each pass to the previous one, so the low rounds start
+    /// again from a map better than the registration. 0 = one pass (the refinement of the tenth and eleventh
+    /// sessions). Default 4 (docs/registration.md section 19: Sumner cat-01 -> cat-05 mean NGE 0.0265 ->
+    /// 0.0209, lion-01 -> lion-05 0.0150 -> 0.0111, measured in the laboratory with step 20 from the
+    /// start; the figures level off after about 5 passes). Measured with the maps refined together
+    /// ([`ZoomOutOptions::bidirectional`]); refined apart, the passes raised the built-in sample pair's p99
+    /// (0.030 -> 0.048, `cubecorr match` + `eval`).
+    pub reanchor_passes: usize,
+    /// Growth of the basis per round in the re-anchored passes (>= 1). Default 20.
+    pub reanchor_step: usize,
+    /// Anchor weight of the re-anchored passes (finite, >= 0; see [`ZoomOutOptions::anchor_weight`]).
+    /// Default 5, the first pass's weight (docs/registration.md section 19: at 2.5 the passes move further
+    /// on the pairs whose registration is far off, but pairs that were already accurate drift away, e.g.
+    /// Sumner cat-06 -> cat-05 0.0062 -> 0.0079 against 0.0068 at 5).
+    pub reanchor_weight: f64,
 }
 
 impl Default for ZoomOutOptions {
     fn default() -> Self {
-        Self { k_start: 20, k_end: 200, step: 10, anchor_weight: 5.0, bidirectional: true, descent_from: 60 }
+        Self {
+            k_start: 20,
+            k_end: 200,
+            step: 20,
+            anchor_weight: 5.0,
+            bidirectional: true,
+            descent_from: 40,
+            reanchor_passes: 4,
+            reanchor_step: 20,
+            reanchor_weight: 5.0,
+        }
     }
 }
 
 impl ZoomOutOptions {
-    /// Checks the values: `1 <= k_start <= k_end`, `step >= 1`, `anchor_weight` finite and `>= 0`.
+    /// Checks the values: `1 <= k_start <= k_end`, `step >= 1`, `reanchor_step >= 1`, both weights finite and
+    /// `>= 0`, at most [`MAX_REANCHOR_PASSES`] re-anchored passes.
     ///
     /// # Errors
     /// [`crate::Error::InvalidOption`] named `zoomout`, saying which rule failed.
@@ -93,6 +136,15 @@ impl ZoomOutOptions {
         }
         if !(self.anchor_weight.is_finite() && self.anchor_weight >= 0.0) {
             return bad(format!("anchor_weight must be finite and >= 0, got {}", self.anchor_weight));
+        }
+        if self.reanchor_step == 0 {
+            return bad("reanchor_step must be >= 1".into());
+        }
+        if !(self.reanchor_weight.is_finite() && self.reanchor_weight >= 0.0) {
+            return bad(format!("reanchor_weight must be finite and >= 0, got {}", self.reanchor_weight));
+        }
+        if self.reanchor_passes > MAX_REANCHOR_PASSES {
+            return bad(format!("reanchor_passes must be at most {MAX_REANCHOR_PASSES}, got {}", self.reanchor_passes));
         }
         Ok(())
     }
@@ -195,21 +247,53 @@ pub fn zoomout(
     opts.check()?;
     check_map(map, source.n, target.n, "map")?;
     let anchors = active_anchors(anchors, source.n, target.n, opts)?;
-    let w = opts.anchor_weight;
-    let sizes = basis_sizes(source, target, opts)?;
+    let passes = pass_plans(source, target, opts, anchors.is_some())?;
+    let rounds: usize = passes.iter().map(|p| p.sizes.len()).sum();
     let mut current = map.to_vec();
     let mut embedding = Vec::new();
+    let mut done = 0;
     progress.report(stage, 0.0)?;
-    for (round, &k) in sizes.iter().enumerate() {
-        // the previous round's embedding is not needed any more: freed before this round's buffers are made
-        drop(std::mem::take(&mut embedding));
-        let c = functional_map(source, target, &current, k);
-        embedding = embed(source, &c, k);
-        nearest_rows(target, anchors.map(|a| (a.source, a.target)), w, &embedding, k, k >= opts.descent_from, &mut current);
-        progress.report(stage, (round + 1) as f64 / sizes.len() as f64)?;
+    for (index, pass) in passes.iter().enumerate() {
+        // pass 0 looks from the given source anchors, later ones from where the previous pass sent each vertex
+        let moved: Option<Vec<crate::math::Vec3>> = match anchors {
+            Some(a) if index > 0 => Some(current.iter().map(|&j| a.target[j]).collect()),
+            _ => None,
+        };
+        let looks = anchors.map(|a| (moved.as_deref().unwrap_or(a.source), a.target));
+        for &k in &pass.sizes {
+            // the previous round's embedding is not needed any more: freed before this round's buffers are made
+            drop(std::mem::take(&mut embedding));
+            let c = functional_map(source, target, &current, k);
+            embedding = embed(source, &c, k);
+            nearest_rows(target, looks, pass.weight, &embedding, k, k >= pass.descent_from, &mut current);
+            done += 1;
+            progress.report(stage, done as f64 / rounds as f64)?;
+        }
     }
     let changed = changed_fraction(&current, map);
-    Ok(ZoomOutMap { vertices: current, k: *sizes.last().expect("at least one round"), embedding, changed })
+    let k = *passes.last().and_then(|p| p.sizes.last()).expect("at least one round");
+    Ok(ZoomOutMap { vertices: current, k, embedding, changed })
+}
+
+/// One pass of the refinement: its basis sizes, anchor weight and the basis size from which it searches by
+/// descent.
+struct PassPlan {
+    sizes: Vec<usize>,
+    weight: f64,
+    descent_from: usize,
+}
+
+/// The passes `opts` asks for: the first with `k_start ... k_end` by `step`, then, when `anchored`,
+/// [`ZoomOutOptions::reanchor_passes`] more by `reanchor_step`, each a descent throughout.
+fn pass_plans(source: &SpectralBasis, target: &SpectralBasis, opts: &ZoomOutOptions, anchored: bool) -> Result<Vec<PassPlan>> {
+    let mut plans = vec![PassPlan { sizes: basis_sizes(source, target, opts)?, weight: opts.anchor_weight, descent_from: opts.descent_from }];
+    if anchored {
+        let again = ZoomOutOptions { step: opts.reanchor_step, ..opts.clone() };
+        for _ in 0..opts.reanchor_passes {
+            plans.push(PassPlan { sizes: basis_sizes(source, target, &again)?, weight: opts.reanchor_weight, descent_from: 0 });
+        }
+    }
+    Ok(plans)
 }
 
 /// Refines a pair of vertex maps, `forward` (for each source vertex a target vertex) and `backward` (for
@@ -239,33 +323,48 @@ pub fn zoomout_pair(
     check_map(forward, source.n, target.n, "forward map")?;
     check_map(backward, target.n, source.n, "backward map")?;
     let anchors = active_anchors(anchors, source.n, target.n, opts)?;
-    let w = opts.anchor_weight;
-    let sizes = basis_sizes(source, target, opts)?;
+    let passes = pass_plans(source, target, opts, anchors.is_some())?;
+    let rounds: usize = passes.iter().map(|p| p.sizes.len()).sum();
     let (mut fwd, mut bwd) = (forward.to_vec(), backward.to_vec());
     let (mut fwd_embedding, mut bwd_embedding) = (Vec::new(), Vec::new());
+    let mut done = 0;
     progress.report(stage, 0.0)?;
-    for (round, &k) in sizes.iter().enumerate() {
-        // the previous round's embeddings (n x k each) are not needed any more: freed before this round's
-        // gathered rows and embeddings are made, so that at most two such buffers live at once
-        drop((std::mem::take(&mut fwd_embedding), std::mem::take(&mut bwd_embedding)));
-        let (mut c_st, mut c_ts) = both(|| functional_map(source, target, &fwd, k), || functional_map(target, source, &bwd, k));
-        if opts.bidirectional {
-            // entry (r, q) of C_ST and entry (q, r) of C_TS both become their mean (each is read only here)
-            for r in 0..k {
-                for q in 0..k {
-                    let mean = 0.5 * (c_st[r * k + q] + c_ts[q * k + r]);
-                    c_st[r * k + q] = mean;
-                    c_ts[q * k + r] = mean;
+    for (index, pass) in passes.iter().enumerate() {
+        // pass 0 looks from the given anchors; a later pass from where the previous one sent each vertex:
+        // source vertex i from a_T[fwd[i]] among the a_T, target vertex j from a_S[bwd[j]] among the a_S
+        let moved: Option<(Vec<crate::math::Vec3>, Vec<crate::math::Vec3>)> = match anchors {
+            Some(a) if index > 0 => Some((fwd.iter().map(|&j| a.target[j]).collect(), bwd.iter().map(|&i| a.source[i]).collect())),
+            _ => None,
+        };
+        let (fwd_looks, bwd_looks) = match (anchors, &moved) {
+            (Some(a), Some((from_s, from_t))) => (Some((&from_s[..], a.target)), Some((&from_t[..], a.source))),
+            (Some(a), None) => (Some((a.source, a.target)), Some((a.target, a.source))),
+            (None, _) => (None, None),
+        };
+        for &k in &pass.sizes {
+            // the previous round's embeddings (n x k each) are not needed any more: freed before this round's
+            // gathered rows and embeddings are made, so that at most two such buffers live at once
+            drop((std::mem::take(&mut fwd_embedding), std::mem::take(&mut bwd_embedding)));
+            let (mut c_st, mut c_ts) = both(|| functional_map(source, target, &fwd, k), || functional_map(target, source, &bwd, k));
+            if opts.bidirectional {
+                // entry (r, q) of C_ST and entry (q, r) of C_TS both become their mean (each is read only here)
+                for r in 0..k {
+                    for q in 0..k {
+                        let mean = 0.5 * (c_st[r * k + q] + c_ts[q * k + r]);
+                        c_st[r * k + q] = mean;
+                        c_ts[q * k + r] = mean;
+                    }
                 }
             }
+            (fwd_embedding, bwd_embedding) = both(|| embed(source, &c_st, k), || embed(target, &c_ts, k));
+            let descent = k >= pass.descent_from;
+            nearest_rows(target, fwd_looks, pass.weight, &fwd_embedding, k, descent, &mut fwd);
+            nearest_rows(source, bwd_looks, pass.weight, &bwd_embedding, k, descent, &mut bwd);
+            done += 1;
+            progress.report(stage, done as f64 / rounds as f64)?;
         }
-        (fwd_embedding, bwd_embedding) = both(|| embed(source, &c_st, k), || embed(target, &c_ts, k));
-        let descent = k >= opts.descent_from;
-        nearest_rows(target, anchors.map(|a| (a.source, a.target)), w, &fwd_embedding, k, descent, &mut fwd);
-        nearest_rows(source, anchors.map(|a| (a.target, a.source)), w, &bwd_embedding, k, descent, &mut bwd);
-        progress.report(stage, (round + 1) as f64 / sizes.len() as f64)?;
     }
-    let k = *sizes.last().expect("at least one round");
+    let k = *passes.last().and_then(|p| p.sizes.last()).expect("at least one round");
     let (changed_fwd, changed_bwd) = (changed_fraction(&fwd, forward), changed_fraction(&bwd, backward));
     Ok((
         ZoomOutMap { vertices: fwd, k, embedding: fwd_embedding, changed: changed_fwd },
