@@ -190,7 +190,7 @@ pub struct MatchOptions {
     /// Parameters of the ZoomOut refinement of the returned maps ([`crate::refine::ZoomOutOptions`]).
     /// [`prepare`] solves for `max(hks_eigenpairs, zoomout.k_end)` eigenpairs when the refinement is
     /// `zoomout` (at most 2000). Default [`ZoomOutOptions::default`]: 20 ... 200 eigenfunctions by 20,
-    /// anchored on the registered spheres, the search a descent on the mesh from 40 on, then four passes
+    /// anchored on the registered spheres, the search a descent on the mesh from 60 on, then four passes
     /// anchored on the previous pass's maps (docs/registration.md sections 17 and 19).
     pub zoomout: ZoomOutOptions,
     /// Parameters of the ZoomOut refinement inside the candidate selection

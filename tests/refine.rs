@@ -78,8 +78,8 @@ fn zoomout_repairs_a_perturbed_identity_map() {
         100.0 * exact_before,
         100.0 * exact
     );
-    // measured: identity on 4.6% -> 86.4% of the vertices, mean distance 0.048 -> 0.0059 (the descent from 40
-    // on; 87.9% and 0.0048 with it from 60)
+    // measured: identity on 4.6% -> 87.7% of the vertices, mean distance 0.048 -> 0.0049 (the descent from 60
+    // on; 86.4% and 0.0059 with it from 40)
     assert!(exact > 0.8, "identity recovered on {exact}");
     assert!(after < 0.2 * before, "mean distance {before} -> {after}");
     // the surface points are the chosen vertices themselves

@@ -53,7 +53,7 @@ pub struct ZoomOutOptions {
     pub k_end: usize,
     /// Growth of the basis per round (>= 1). Default 20: 10 rounds from 20 to 200 (docs/registration.md
     /// section 19: with the re-anchored passes after it, the first pass by 20 ends where one by 10 does, at
-    /// a third of the time).
+    /// about half the time).
     pub step: usize,
     /// Weight `w` of the anchor term (see [`Anchors`]): the search minimises
     /// `|Phi_S[i] C - Phi_T[j]|^2 + w^2 |a_S[i] - a_T[j]|^2`, with `Phi` the eigenfunctions of the unit-area
@@ -81,7 +81,8 @@ pub struct ZoomOutOptions {
     /// share an edge with it), until the current vertex is nearer than all its neighbours. Past the first
     /// rounds the map moves by a few edges per round, so the descent finds what the exact search finds at a
     /// small part of its cost, which grows with the dimension `k + 3`. `usize::MAX` = always exact. Default
-    /// 40 (docs/registration.md sections 17 and 19).
+    /// 60 (docs/registration.md sections 17 and 19: under the first pass by 20, the descent from 40 stopped in
+    /// a wrong valley on TOSCA michael18 -> michael5, p99 0.38 against 0.054 from 60).
     pub descent_from: usize,
     /// Passes after the first, each anchored on the previous pass's maps instead of the given anchors
     /// (only with anchors and `anchor_weight > 0`). Pass `p >= 1` starts from the previous pass's maps and
@@ -115,7 +116,7 @@ impl Default for ZoomOutOptions {
             step: 20,
             anchor_weight: 5.0,
             bidirectional: true,
-            descent_from: 40,
+            descent_from: 60,
             reanchor_passes: 4,
             reanchor_step: 20,
             reanchor_weight: 5.0,
