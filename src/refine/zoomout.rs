@@ -290,9 +290,9 @@ struct PassPlan {
 fn pass_plans(source: &SpectralBasis, target: &SpectralBasis, opts: &ZoomOutOptions, anchored: bool) -> Result<Vec<PassPlan>> {
     let mut plans = vec![PassPlan { sizes: basis_sizes(source, target, opts)?, weight: opts.anchor_weight, descent_from: opts.descent_from }];
     if anchored {
-        let again = ZoomOutOptions { step: opts.reanchor_step, ..opts.clone() };
+        let sizes = basis_sizes(source, target, &ZoomOutOptions { step: opts.reanchor_step, ..opts.clone() })?;
         for _ in 0..opts.reanchor_passes {
-            plans.push(PassPlan { sizes: basis_sizes(source, target, &again)?, weight: opts.reanchor_weight, descent_from: 0 });
+            plans.push(PassPlan { sizes: sizes.clone(), weight: opts.reanchor_weight, descent_from: 0 });
         }
     }
     Ok(plans)
