@@ -27,6 +27,7 @@ pub mod nearest_point;
 pub mod operators;
 pub mod pipeline;
 pub mod optical_flow;
+pub mod parallel;
 pub mod progress;
 pub mod refine;
 pub mod sphere;

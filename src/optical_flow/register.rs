@@ -256,8 +256,8 @@ fn advect(positions: &mut [Vec3], faces: &[[usize; 3]], disp: &mut [Vec3], max_s
     let old: Vec<Vec3> = positions.to_vec();
     let mut scale = vec![1.0f64; positions.len()];
     let mut limited = 0usize;
+    let mut new: Vec<Vec3> = old.iter().zip(disp.iter()).map(|(p, d)| exp_map(*p, *d)).collect();
     for round in 0..64 {
-        let new: Vec<Vec3> = old.iter().zip(disp.iter()).zip(&scale).map(|((p, d), &s)| exp_map(*p, *d * s)).collect();
         let mut bad = false;
         let mut hit = vec![false; positions.len()];
         for (fi, f) in faces.iter().enumerate() {
@@ -276,6 +276,8 @@ fn advect(positions: &mut [Vec3], faces: &[[usize; 3]], disp: &mut [Vec3], max_s
             if *h && scale[v] > 0.0 {
                 scale[v] = if round < 8 { scale[v] * 0.5 } else { 0.0 };
                 limited += 1;
+                // only the shortened steps change
+                new[v] = exp_map(old[v], disp[v] * scale[v]);
             }
         }
     }
@@ -571,12 +573,23 @@ impl<'a> Registrar<'a> {
         }
         let opts = &self.opts;
         let share = if opts.symmetric { 0.5 } else { 1.0 };
-        let mut ds = displacements(&grid, flow, &self.src_pos, opts.blend, share);
-        self.limited += advect(&mut self.src_pos, self.src_faces, &mut ds, opts.max_step);
-        if opts.symmetric {
-            let mut dt = displacements(&grid, flow, &self.tgt_pos, opts.blend, -share);
-            self.limited += advect(&mut self.tgt_pos, self.tgt_faces, &mut dt, opts.max_step);
-        }
+        let (src_pos, src_faces, tgt_pos, tgt_faces) = (&mut self.src_pos, self.src_faces, &mut self.tgt_pos, self.tgt_faces);
+        let grid = &grid;
+        // the two meshes move independently: natively on two threads
+        let (src_limited, tgt_limited) = crate::parallel::both(
+            || {
+                let mut ds = displacements(grid, flow, src_pos, opts.blend, share);
+                advect(src_pos, src_faces, &mut ds, opts.max_step)
+            },
+            || {
+                if !opts.symmetric {
+                    return 0;
+                }
+                let mut dt = displacements(grid, flow, tgt_pos, opts.blend, -share);
+                advect(tgt_pos, tgt_faces, &mut dt, opts.max_step)
+            },
+        );
+        self.limited += src_limited + tgt_limited;
         self.next_solve += 1;
         if self.next_solve < opts.solves_per_level {
             return Ok(None);

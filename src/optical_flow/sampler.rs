@@ -4,6 +4,7 @@
 use super::cube_map::{owner_face, CubeMap, FACE_FRAMES};
 use super::pyramid::ImageStack;
 use crate::math::{triple, Real, Vec3};
+use std::sync::OnceLock;
 
 /// Spatial index of the triangles of a mesh around the origin by direction: each triangle is binned in
 /// the cells of a gnomonic cube grid (`6 x B x B`, `B ~ sqrt(#F / 6)`) that its central projection
@@ -139,7 +140,10 @@ pub struct MeshSampler<'a> {
     /// `[vertex][channel]`, f32, weighted channels.
     values: Vec<f32>,
     channels: usize,
-    locator: DirectionLocator,
+    /// Built on first use: [`MeshSampler::rasterize_cube`] needs it only for the rare pixels no triangle
+    /// claims, and building it took about 5% of the processor time of a whole match (Sumner cat-01 ->
+    /// cat-05, `perf`), once per sampled mesh and solve.
+    locator: OnceLock<DirectionLocator>,
 }
 
 impl<'a> MeshSampler<'a> {
@@ -154,7 +158,7 @@ impl<'a> MeshSampler<'a> {
                 values[v * nk + k] = ((x - offset[k]) * scale[k]) as f32;
             }
         }
-        Self { positions, faces, values, channels: nk, locator: DirectionLocator::new(positions, faces) }
+        Self { positions, faces, values, channels: nk, locator: OnceLock::new() }
     }
 
     /// Number of channels.
@@ -166,7 +170,8 @@ impl<'a> MeshSampler<'a> {
     /// is empty).
     pub fn sample(&self, d: Vec3, out: &mut [f32]) {
         out.iter_mut().for_each(|o| *o = 0.0);
-        if let Some((t, bary)) = self.locator.locate(self.positions, self.faces, d) {
+        let locator = self.locator.get_or_init(|| DirectionLocator::new(self.positions, self.faces));
+        if let Some((t, bary)) = locator.locate(self.positions, self.faces, d) {
             let f = self.faces[t];
             for (c, &vi) in f.iter().enumerate() {
                 let w = bary[c] as f32;
