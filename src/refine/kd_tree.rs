@@ -6,6 +6,8 @@
 //! Points are rows of a row-major `n x dim` slice; distances are Euclidean. Ties are broken towards the
 //! smaller index, so answers do not depend on the tree's layout.
 
+use super::squared_distance::squared_distance;
+
 /// Points per leaf.
 const LEAF_SIZE: usize = 12;
 
@@ -135,7 +137,7 @@ impl<'a> KdTree<'a> {
         }
         let mut best = (u32::MAX, f64::INFINITY);
         if let Some(h) = hint {
-            best = (h as u32, squared_distance(query, self.point(h as u32), f64::INFINITY));
+            best = (h as u32, squared_distance(query, self.point(h as u32), 0.0, f64::INFINITY));
         }
         let mut offsets = vec![0.0; self.dim];
         self.search(0, query, 0.0, &mut offsets, &mut best);
@@ -146,7 +148,7 @@ impl<'a> KdTree<'a> {
         match self.nodes[node as usize] {
             Node::Leaf { start, end } => {
                 for &i in &self.order[start as usize..end as usize] {
-                    let d = squared_distance(q, self.point(i), best.1);
+                    let d = squared_distance(q, self.point(i), 0.0, best.1);
                     if d < best.1 || (d == best.1 && i < best.0) {
                         *best = (i, d);
                     }
@@ -183,22 +185,6 @@ fn widest_axis<'i>(points: &[f64], dim: usize, indices: impl Iterator<Item = &'i
     }
     let axis = (0..dim).max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b]))).unwrap_or(0);
     (axis, hi[axis] - lo[axis])
-}
-
-/// `|a - b|^2`, stopping early (returning a value `> bound`) once the partial sum exceeds `bound`.
-#[inline]
-fn squared_distance(a: &[f64], b: &[f64], bound: f64) -> f64 {
-    let mut s = 0.0;
-    for (ca, cb) in a.chunks(8).zip(b.chunks(8)) {
-        for (x, y) in ca.iter().zip(cb) {
-            let d = x - y;
-            s += d * d;
-        }
-        if s > bound {
-            return s;
-        }
-    }
-    s
 }
 
 #[cfg(test)]

@@ -3,6 +3,7 @@
 //! [`mod@zoomout`]), with the exact high-dimensional nearest-neighbour search they need ([`kd_tree`]).
 
 pub mod kd_tree;
+pub mod squared_distance;
 pub mod zoomout;
 
 pub use kd_tree::KdTree;

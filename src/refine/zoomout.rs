@@ -34,6 +34,8 @@ use crate::progress::Progress;
 use crate::TriMesh;
 
 use super::kd_tree::KdTree;
+use super::squared_distance::squared_distance;
+use crate::parallel::both;
 use crate::operators::dense::dense_product;
 use faer::{Accum, MatMut, MatRef};
 
@@ -386,19 +388,6 @@ fn each_query(current: &mut [usize], query: impl Fn(usize, &mut usize) + Sync + 
     current.iter_mut().enumerate().for_each(|(i, t)| query(i, t));
 }
 
-/// `(a(), b())`, natively (feature `parallel`) on two threads. Each is computed as it would be alone, so
-/// the results do not depend on the threads.
-fn both<A: Send, B: Send>(a: impl FnOnce() -> A + Send, b: impl FnOnce() -> B + Send) -> (A, B) {
-    #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
-    {
-        rayon::join(a, b)
-    }
-    #[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
-    {
-        (a(), b())
-    }
-}
-
 /// Fails unless `map` has `from_n` entries, each below `onto_n`.
 fn check_map(map: &[usize], from_n: usize, onto_n: usize, what: &str) -> Result<()> {
     let bad = |message: String| Err(crate::Error::InvalidOption { name: "zoomout", message });
@@ -486,18 +475,24 @@ fn descend_rows(onto: &SpectralBasis, anchors: Option<(&[crate::math::Vec3], &[c
     let w2 = w * w;
     let query = |i: usize, t: &mut usize| {
         let q = &embedding[i * k..(i + 1) * k];
-        let dist = |j: usize| {
-            let spectral: f64 = q.iter().zip(onto.row(j, k)).map(|(a, b)| (a - b) * (a - b)).sum();
-            match anchors {
-                Some((from, to)) => spectral + w2 * (from[i] - to[j]).length_squared(),
-                None => spectral,
-            }
+        // `offset + |q - row j|^2`, stopping once above `bound` (a rejected neighbour)
+        let dist = |j: usize, bound: f64| {
+            let offset = match anchors {
+                Some((from, to)) => w2 * (from[i] - to[j]).length_squared(),
+                None => 0.0,
+            };
+            squared_distance(q, onto.row(j, k), offset, bound)
         };
-        let (mut at, mut best) = (*t, dist(*t));
+        let (mut at, mut best) = (*t, dist(*t, f64::INFINITY));
+        // the vertex the descent came from is farther than `at`: no need to look at it again
+        let mut came_from = usize::MAX;
         loop {
             let mut next = at;
             for &j in &onto.neighbours[at] {
-                let d = dist(j);
+                if j == came_from {
+                    continue;
+                }
+                let d = dist(j, best);
                 if d < best {
                     (next, best) = (j, d);
                 }
@@ -505,7 +500,7 @@ fn descend_rows(onto: &SpectralBasis, anchors: Option<(&[crate::math::Vec3], &[c
             if next == at {
                 break;
             }
-            at = next;
+            (came_from, at) = (at, next);
         }
         *t = at;
     };
