@@ -345,21 +345,36 @@ fn check_options(o: &RegistrationOptions, nk: usize) -> Result<()> {
 }
 
 /// Mean over source vertices and channels of the squared difference between the source signal and the
-/// target signal interpolated at the source vertex position.
+/// target signal interpolated at the source vertex position. The per-vertex terms are computed natively
+/// on the thread pool and summed in vertex order, so the result does not depend on the threads.
 fn residual(src_pos: &[Vec3], src_vals: &[Vec<f64>], tgt: &MeshSampler, offset: &[f64], scale: &[f64]) -> f64 {
     let nk = src_vals.len();
     if nk == 0 {
         return 0.0;
     }
-    let mut buf = vec![0.0f32; nk];
-    let mut acc = 0.0;
-    for (v, p) in src_pos.iter().enumerate() {
-        tgt.sample(*p, &mut buf);
+    // `out[k]`: the squared difference of channel k at source vertex v
+    let per_vertex = |v: usize, out: &mut [f64]| {
+        let mut buf = vec![0.0f32; nk];
+        tgt.sample(src_pos[v], &mut buf);
         for k in 0..nk {
             let s = (src_vals[k][v] - offset[k]) * scale[k];
             let d = s - buf[k] as f64;
-            acc += d * d;
+            out[k] = d * d;
         }
+    };
+    // built here, before the threads need it
+    tgt.locator();
+    let mut terms = vec![0.0f64; src_pos.len() * nk];
+    #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
+    {
+        use rayon::prelude::*;
+        terms.par_chunks_mut(nk).enumerate().for_each(|(v, out)| per_vertex(v, out));
+    }
+    #[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
+    terms.chunks_mut(nk).enumerate().for_each(|(v, out)| per_vertex(v, out));
+    let mut acc = 0.0;
+    for t in &terms {
+        acc += t;
     }
     acc / (src_pos.len() * nk) as f64
 }

@@ -161,6 +161,12 @@ impl<'a> MeshSampler<'a> {
         Self { positions, faces, values, channels: nk, locator: OnceLock::new() }
     }
 
+    /// The point-location index, built on the first call (sequentially: the build starts no parallel work,
+    /// so threads that wait for it cannot be asked to run it again).
+    pub fn locator(&self) -> &DirectionLocator {
+        self.locator.get_or_init(|| DirectionLocator::new(self.positions, self.faces))
+    }
+
     /// Number of channels.
     pub fn channels(&self) -> usize {
         self.channels
@@ -170,8 +176,7 @@ impl<'a> MeshSampler<'a> {
     /// is empty).
     pub fn sample(&self, d: Vec3, out: &mut [f32]) {
         out.iter_mut().for_each(|o| *o = 0.0);
-        let locator = self.locator.get_or_init(|| DirectionLocator::new(self.positions, self.faces));
-        if let Some((t, bary)) = locator.locate(self.positions, self.faces, d) {
+        if let Some((t, bary)) = self.locator().locate(self.positions, self.faces, d) {
             let f = self.faces[t];
             for (c, &vi) in f.iter().enumerate() {
                 let w = bary[c] as f32;
