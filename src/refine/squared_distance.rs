@@ -6,10 +6,10 @@
 //! then the lanes are combined in a fixed tree, `((s0 + s4) + (s2 + s6)) + ((s1 + s5) + (s3 + s7))`, and the
 //! coordinates past the last full group of 8 are added one by one. The order of every addition is fixed by
 //! the code, not by the compiler or the CPU, so native and wasm builds give the same bits; the compiler is
-//! free to map the lanes onto vector registers (SSE2 natively, `simd128` in wasm when enabled). A single
-//! running sum, the textbook loop, is bound by the latency of one addition per coordinate and was the
-//! largest cost of the refinement (about 1.2 s of processor time on Sumner cat-01 -> cat-05, measured with
-//! `perf`).
+//! free to map the lanes onto vector registers (SSE2 natively, `simd128` in wasm when enabled), where a
+//! single running sum waits for one addition per coordinate. Measured with `perf` on Sumner cat-01 ->
+//! cat-05: the descent's share of the processor time went only from 11.1% to 9.8%, because loading the rows
+//! from memory, not the arithmetic, is most of its cost.
 
 /// How many partial sums run side by side.
 pub const LANES: usize = 8;
