@@ -1,6 +1,6 @@
 //! The squared Euclidean distance between two spectral embedding rows (`k` coordinates each, `k` up to a
 //! few hundred), the inner loop of the refinement's nearest-row searches ([`super::kd_tree`] and the
-//! descent of [`super::zoomout`]).
+//! descent of [`mod@super::zoomout`]).
 //!
 //! The sum runs in [`LANES`] independent partial sums: lane `l` adds coordinates `l, l + 8, l + 16, ...`,
 //! then the lanes are combined in a fixed tree, `((s0 + s4) + (s2 + s6)) + ((s1 + s5) + (s3 + s7))`, and the
