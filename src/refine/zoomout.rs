@@ -97,7 +97,8 @@ pub struct ZoomOutOptions {
     /// again from a map better than the registration. 0 = one pass (the refinement of the tenth and eleventh
     /// sessions). Default 4 (docs/registration.md section 19 and docs/bench.md: Sumner cat-01 -> cat-05 mean
     /// NGE 0.0265 -> 0.0209, lion-01 -> lion-05 0.0150 -> 0.0119, all 144 Sumner pairs (cube) 0.0215 ->
-    /// 0.0174; 8 passes give 0.0186 on cat-01 -> cat-05 in the laboratory but cost 0.6-0.8 s more). Measured
+    /// 0.0174; 8 passes give 0.0163 on all 144, 0.0193 on cat-01 -> cat-05, no pair worse, but cost 0.8-1.0 s
+    /// more on that pair, section 20). Measured
     /// with the maps refined together
     /// ([`ZoomOutOptions::bidirectional`]); refined apart, the passes raised the built-in sample pair's p99
     /// (0.030 -> 0.048, `cubecorr match` + `eval`).
