@@ -352,10 +352,9 @@ fn residual(src_pos: &[Vec3], src_vals: &[Vec<f64>], tgt: &MeshSampler, offset: 
     if nk == 0 {
         return 0.0;
     }
-    // `out[k]`: the squared difference of channel k at source vertex v
-    let per_vertex = |v: usize, out: &mut [f64]| {
-        let mut buf = vec![0.0f32; nk];
-        tgt.sample(src_pos[v], &mut buf);
+    // `out[k]`: the squared difference of channel k at source vertex v; `buf`: scratch of nk values
+    let per_vertex = |v: usize, out: &mut [f64], buf: &mut [f32]| {
+        tgt.sample(src_pos[v], buf);
         for k in 0..nk {
             let s = (src_vals[k][v] - offset[k]) * scale[k];
             let d = s - buf[k] as f64;
@@ -368,10 +367,13 @@ fn residual(src_pos: &[Vec3], src_vals: &[Vec<f64>], tgt: &MeshSampler, offset: 
     #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
     {
         use rayon::prelude::*;
-        terms.par_chunks_mut(nk).enumerate().for_each(|(v, out)| per_vertex(v, out));
+        terms.par_chunks_mut(nk).enumerate().for_each_init(|| vec![0.0f32; nk], |buf, (v, out)| per_vertex(v, out, buf));
     }
     #[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
-    terms.chunks_mut(nk).enumerate().for_each(|(v, out)| per_vertex(v, out));
+    {
+        let mut buf = vec![0.0f32; nk];
+        terms.chunks_mut(nk).enumerate().for_each(|(v, out)| per_vertex(v, out, &mut buf));
+    }
     let mut acc = 0.0;
     for t in &terms {
         acc += t;
