@@ -197,6 +197,37 @@ fn reanchored_passes_walk_away_from_misplaced_anchors() {
 }
 
 #[test]
+fn smoothed_moved_anchors_undo_scattered_errors() {
+    // two copies of a shape (the truth is the identity) with the source anchors scattered as by a noisy
+    // registration: vertex i anchored where a random walk of 3 edges from i ends. Strong anchors hold the
+    // first pass to that noise; the re-anchored passes anchor each vertex where the previous pass sent it,
+    // which keeps much of the noise, unless the moved anchors are smoothed over the mesh
+    let mesh = creature(&CreatureParams::default(), 40);
+    let b = basis(&mesh, 60);
+    let unit = mesh.normalized_unit_area().0;
+    // the forward map starts where the scattered anchors point
+    let start = perturbed_identity(&mesh, 3, 0x9e3779b97f4a7c15);
+    let scattered: Vec<_> = start.iter().map(|&j| unit.positions[j]).collect();
+    let anchors = cubecorr::refine::Anchors { source: &scattered, target: &unit.positions };
+    let opts = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 50.0, reanchor_weight: 50.0, reanchor_passes: 3, ..ZoomOutOptions::default() };
+    let p = Progress::none();
+    let run = |smoothing: usize, passes: usize| {
+        let o = ZoomOutOptions { reanchor_smoothing: smoothing, reanchor_passes: passes, ..opts.clone() };
+        let (f, bw) = zoomout_pair(&b, &b, &start, &(0..mesh.vertex_count()).collect::<Vec<_>>(), Some(anchors), &o, &p, "t").expect("pair");
+        (mean_distance(&mesh, &f.vertices), mean_distance(&mesh, &bw.vertices))
+    };
+    let (first, plain, smoothed) = (run(0, 0), run(0, 3), run(3, 3));
+    println!(
+        "mean distance to the identity, forward / backward: start {:.4}, first pass {first:.4?}, 3 passes {plain:.4?}, 3 passes smoothed {smoothed:.4?} sqrt(area)",
+        mean_distance(&mesh, &start)
+    );
+    // measured: forward 0.0050 after the first pass, 0.0015 after 3 passes, 0.0003 smoothed; backward (it
+    // looks among the scattered anchors) 0.0083, 0.0073, 0.0065
+    assert!(smoothed.0 < 0.5 * plain.0, "forward: smoothed {smoothed:?} against {plain:?}");
+    assert!(smoothed.1 < plain.1, "backward: smoothed {smoothed:?} against {plain:?}");
+}
+
+#[test]
 fn zoomout_rejects_bad_input() {
     let mesh = creature(&CreatureParams::default(), 24);
     let b = basis(&mesh, 20);
@@ -212,6 +243,7 @@ fn zoomout_rejects_bad_input() {
         ZoomOutOptions { reanchor_weight: f64::NAN, ..ok.clone() },
         ZoomOutOptions { reanchor_weight: -1.0, ..ok.clone() },
         ZoomOutOptions { reanchor_passes: cubecorr::refine::MAX_REANCHOR_PASSES + 1, ..ok.clone() },
+        ZoomOutOptions { reanchor_smoothing: cubecorr::refine::MAX_REANCHOR_SMOOTHING + 1, ..ok.clone() },
     ] {
         assert!(zoomout(&b, &b, &(0..n).collect::<Vec<_>>(), None, &bad, &Progress::none(), "t").is_err(), "{bad:?}");
     }

@@ -20,7 +20,8 @@
 //! With anchors (positions of both shapes in one frame, [`Anchors`]; for the pipeline the registered
 //! spheres) each search also weighs how far the candidate is from where the anchors put the vertex. After
 //! this first pass, [`ZoomOutOptions::reanchor_passes`] more passes run the rounds again, each anchored on
-//! the previous pass's maps: the anchors then stop pulling the map back towards the registration's errors.
+//! the previous pass's maps, smoothed over the mesh ([`ZoomOutOptions::reanchor_smoothing`]): the anchors
+//! then stop pulling the map back towards the registration's errors.
 //!
 //! The method assumes the shapes are close to isometric (their eigenfunctions then correspond through a
 //! nearly orthogonal `C`); it keeps the global choice of the input map (a map onto the mirror image stays
@@ -41,6 +42,9 @@ use faer::{Accum, MatMut, MatRef};
 
 /// Most re-anchored passes [`ZoomOutOptions::check`] accepts.
 pub const MAX_REANCHOR_PASSES: usize = 50;
+
+/// Most rounds of [`ZoomOutOptions::reanchor_smoothing`] [`ZoomOutOptions::check`] accepts.
+pub const MAX_REANCHOR_SMOOTHING: usize = 100;
 
 /// Parameters of [`zoomout`]. Basis sizes count eigenfunctions, the constant one included.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -92,7 +96,7 @@ pub struct ZoomOutOptions {
     /// weight [`ZoomOutOptions::reanchor_weight`], and anchors that move with the maps: source vertex `i`
     /// is anchored at the target anchor of the vertex the previous pass sent it to, `a_T[T(i)]`, and looks
     /// among the target anchors `a_T`; in [`zoomout_pair`] target vertex `j` is anchored at `a_S[B(j)]` and
-    /// looks among `a_S`. The given anchors (for the pipeline: the registered spheres) hold the first pass
+    /// looks among `a_S` (both smoothed over the mesh, [`ZoomOutOptions::reanchor_smoothing`]). The given anchors (for the pipeline: the registered spheres) hold the first pass
     /// to the registration; the later passes hold each pass to the previous one, so the low rounds start
     /// again from a map better than the registration. 0 = one pass (the refinement of the tenth and eleventh
     /// sessions). Default 4 (docs/registration.md section 19 and docs/bench.md: Sumner cat-01 -> cat-05 mean
@@ -105,6 +109,16 @@ pub struct ZoomOutOptions {
     pub reanchor_passes: usize,
     /// Growth of the basis per round in the re-anchored passes (>= 1). Default 20.
     pub reanchor_step: usize,
+    /// Rounds of smoothing of the moved anchors of every re-anchored pass ([`ZoomOutOptions::reanchor_passes`];
+    /// at most [`MAX_REANCHOR_SMOOTHING`]). In each round every vertex's moved anchor becomes the mean of its
+    /// own and its mesh neighbours' (the vertices that share an edge with it; uniform weights), then is
+    /// scaled back to its own length before the round (anchors on a sphere about the origin, as the
+    /// pipeline's registered spheres, stay on it). A vertex the previous pass sent a little astray is then
+    /// anchored where its neighbourhood went. 0 = the moved anchors as they are (the twelfth and thirteenth
+    /// sessions). Default 3 (docs/registration.md section 21: Sumner cat-01 -> cat-05 mean NGE 0.0209 ->
+    /// 0.0196, lion-01 -> lion-05 0.0119 -> 0.0108, p95 0.0509 -> 0.0462; 1 and 5 rounds about as good, 10
+    /// no better; the cost is a few milliseconds).
+    pub reanchor_smoothing: usize,
     /// Anchor weight of the re-anchored passes (finite, >= 0; see [`ZoomOutOptions::anchor_weight`]).
     /// Default 5, the first pass's weight (docs/registration.md section 19: at 2.5 the passes move further
     /// on the pairs whose registration is far off, but pairs that were already accurate drift away, e.g.
@@ -123,6 +137,7 @@ impl Default for ZoomOutOptions {
             descent_from: 60,
             reanchor_passes: 4,
             reanchor_step: 20,
+            reanchor_smoothing: 3,
             reanchor_weight: 5.0,
         }
     }
@@ -130,7 +145,8 @@ impl Default for ZoomOutOptions {
 
 impl ZoomOutOptions {
     /// Checks the values: `1 <= k_start <= k_end`, `step >= 1`, `reanchor_step >= 1`, both weights finite and
-    /// `>= 0`, at most [`MAX_REANCHOR_PASSES`] re-anchored passes.
+    /// `>= 0`, at most [`MAX_REANCHOR_PASSES`] re-anchored passes and [`MAX_REANCHOR_SMOOTHING`] rounds of
+    /// smoothing.
     ///
     /// # Errors
     /// [`crate::Error::InvalidOption`] named `zoomout`, saying which rule failed.
@@ -150,6 +166,9 @@ impl ZoomOutOptions {
         }
         if self.reanchor_passes > MAX_REANCHOR_PASSES {
             return bad(format!("reanchor_passes must be at most {MAX_REANCHOR_PASSES}, got {}", self.reanchor_passes));
+        }
+        if self.reanchor_smoothing > MAX_REANCHOR_SMOOTHING {
+            return bad(format!("reanchor_smoothing must be at most {MAX_REANCHOR_SMOOTHING}, got {}", self.reanchor_smoothing));
         }
         Ok(())
     }
@@ -261,7 +280,7 @@ pub fn zoomout(
     for (index, pass) in passes.iter().enumerate() {
         // pass 0 looks from the given source anchors, later ones from where the previous pass sent each vertex
         let moved: Option<Vec<crate::math::Vec3>> = match anchors {
-            Some(a) if index > 0 => Some(current.iter().map(|&j| a.target[j]).collect()),
+            Some(a) if index > 0 => Some(smoothed(current.iter().map(|&j| a.target[j]).collect(), &source.neighbours, opts.reanchor_smoothing)),
             _ => None,
         };
         let looks = anchors.map(|a| (moved.as_deref().unwrap_or(a.source), a.target));
@@ -338,7 +357,10 @@ pub fn zoomout_pair(
         // pass 0 looks from the given anchors; a later pass from where the previous one sent each vertex:
         // source vertex i from a_T[fwd[i]] among the a_T, target vertex j from a_S[bwd[j]] among the a_S
         let moved: Option<(Vec<crate::math::Vec3>, Vec<crate::math::Vec3>)> = match anchors {
-            Some(a) if index > 0 => Some((fwd.iter().map(|&j| a.target[j]).collect(), bwd.iter().map(|&i| a.source[i]).collect())),
+            Some(a) if index > 0 => Some(both(
+                || smoothed(fwd.iter().map(|&j| a.target[j]).collect(), &source.neighbours, opts.reanchor_smoothing),
+                || smoothed(bwd.iter().map(|&i| a.source[i]).collect(), &target.neighbours, opts.reanchor_smoothing),
+            )),
             _ => None,
         };
         let (fwd_looks, bwd_looks) = match (anchors, &moved) {
@@ -375,6 +397,24 @@ pub fn zoomout_pair(
         ZoomOutMap { vertices: fwd, k, embedding: fwd_embedding, changed: changed_fwd },
         ZoomOutMap { vertices: bwd, k, embedding: bwd_embedding, changed: changed_bwd },
     ))
+}
+
+/// `rounds` rounds of [`ZoomOutOptions::reanchor_smoothing`] of `positions` (one per vertex of the mesh
+/// whose vertex `neighbours` are given): each becomes the mean of itself and its neighbours, scaled back to
+/// its length before the round (left as the mean where either length is 0).
+fn smoothed(mut positions: Vec<crate::math::Vec3>, neighbours: &[Vec<usize>], rounds: usize) -> Vec<crate::math::Vec3> {
+    for _ in 0..rounds {
+        positions = positions
+            .iter()
+            .zip(neighbours)
+            .map(|(&p, around)| {
+                let mean = around.iter().fold(p, |sum, &n| sum + positions[n]) / (around.len() + 1) as f64;
+                let length = mean.length();
+                if length > 0.0 { mean * (p.length() / length) } else { mean }
+            })
+            .collect();
+    }
+    positions
 }
 
 /// Runs `query(i, &mut current[i])` for every `i`, natively (feature `parallel`) on the thread pool: each
