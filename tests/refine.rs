@@ -170,7 +170,7 @@ fn reanchored_passes_walk_away_from_misplaced_anchors() {
     };
     let (forward, backward) = (nearest(&turned, &unit.positions), nearest(&unit.positions, &turned));
     let anchors = cubecorr::refine::Anchors { source: &turned, target: &unit.positions };
-    let once = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 20.0, reanchor_weight: 20.0, reanchor_passes: 0, ..ZoomOutOptions::default() };
+    let once = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 20.0, reanchor_weight: 20.0, reanchor_last_weight: 20.0, reanchor_passes: 0, ..ZoomOutOptions::default() };
     let p = Progress::none();
     let run = |passes: usize| zoomout_pair(&b, &b, &forward, &backward, Some(anchors), &ZoomOutOptions { reanchor_passes: passes, ..once.clone() }, &p, "t").expect("pair");
     let errors: Vec<(f64, f64)> = [0, 2, 4].iter().map(|&n| { let (f, bw) = run(n); (mean_distance(&mesh, &f.vertices), mean_distance(&mesh, &bw.vertices)) }).collect();
@@ -209,7 +209,7 @@ fn smoothed_moved_anchors_undo_scattered_errors() {
     let start = perturbed_identity(&mesh, 3, 0x9e3779b97f4a7c15);
     let scattered: Vec<_> = start.iter().map(|&j| unit.positions[j]).collect();
     let anchors = cubecorr::refine::Anchors { source: &scattered, target: &unit.positions };
-    let opts = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 50.0, reanchor_weight: 50.0, reanchor_passes: 3, ..ZoomOutOptions::default() };
+    let opts = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 50.0, reanchor_weight: 50.0, reanchor_last_weight: 50.0, reanchor_passes: 3, ..ZoomOutOptions::default() };
     let p = Progress::none();
     let run = |smoothing: usize, passes: usize| {
         let o = ZoomOutOptions { reanchor_smoothing: smoothing, reanchor_passes: passes, ..opts.clone() };
@@ -242,6 +242,8 @@ fn zoomout_rejects_bad_input() {
         ZoomOutOptions { reanchor_step: 0, ..ok.clone() },
         ZoomOutOptions { reanchor_weight: f64::NAN, ..ok.clone() },
         ZoomOutOptions { reanchor_weight: -1.0, ..ok.clone() },
+        ZoomOutOptions { reanchor_last_weight: f64::INFINITY, ..ok.clone() },
+        ZoomOutOptions { reanchor_last_weight: -1.0, ..ok.clone() },
         ZoomOutOptions { reanchor_passes: cubecorr::refine::MAX_REANCHOR_PASSES + 1, ..ok.clone() },
         ZoomOutOptions { reanchor_smoothing: cubecorr::refine::MAX_REANCHOR_SMOOTHING + 1, ..ok.clone() },
     ] {

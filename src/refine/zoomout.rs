@@ -93,7 +93,7 @@ pub struct ZoomOutOptions {
     /// Passes after the first, each anchored on the previous pass's maps instead of the given anchors
     /// (only with anchors and `anchor_weight > 0`). Pass `p >= 1` starts from the previous pass's maps and
     /// runs the rounds `k_start, k_start + reanchor_step, ... k_end` again, every search a descent, with
-    /// weight [`ZoomOutOptions::reanchor_weight`], and anchors that move with the maps: source vertex `i`
+    /// weight [`ZoomOutOptions::reanchor_weight`] ([`ZoomOutOptions::reanchor_last_weight`] in the last), and anchors that move with the maps: source vertex `i`
     /// is anchored at the target anchor of the vertex the previous pass sent it to, `a_T[T(i)]`, and looks
     /// among the target anchors `a_T`; in [`zoomout_pair`] target vertex `j` is anchored at `a_S[B(j)]` and
     /// looks among `a_S` (both smoothed over the mesh, [`ZoomOutOptions::reanchor_smoothing`]). The given anchors (for the pipeline: the registered spheres) hold the first pass
@@ -124,6 +124,13 @@ pub struct ZoomOutOptions {
     /// on the pairs whose registration is far off, but pairs that were already accurate drift away, e.g.
     /// Sumner cat-06 -> cat-05 0.0062 -> 0.0079 against 0.0068 at 5).
     pub reanchor_weight: f64,
+    /// Anchor weight of the last re-anchored pass (finite, >= 0; see [`ZoomOutOptions::anchor_weight`]).
+    /// Default 10, twice [`ZoomOutOptions::reanchor_weight`]: the earlier passes move the map away from the
+    /// registration's errors; the last one, held more firmly to the previous pass's smoothed maps, settles
+    /// it (docs/registration.md section 21: Sumner cat-06 -> cat-05 mean NGE 0.0066 -> 0.0062, lion-07 ->
+    /// lion-08 0.0123 -> 0.0109, cat-01 -> cat-05 0.0202 -> 0.0197; the pairs whose registration is far off
+    /// about 0.0002 worse).
+    pub reanchor_last_weight: f64,
 }
 
 impl Default for ZoomOutOptions {
@@ -139,12 +146,13 @@ impl Default for ZoomOutOptions {
             reanchor_step: 20,
             reanchor_smoothing: 3,
             reanchor_weight: 5.0,
+            reanchor_last_weight: 10.0,
         }
     }
 }
 
 impl ZoomOutOptions {
-    /// Checks the values: `1 <= k_start <= k_end`, `step >= 1`, `reanchor_step >= 1`, both weights finite and
+    /// Checks the values: `1 <= k_start <= k_end`, `step >= 1`, `reanchor_step >= 1`, every weight finite and
     /// `>= 0`, at most [`MAX_REANCHOR_PASSES`] re-anchored passes and [`MAX_REANCHOR_SMOOTHING`] rounds of
     /// smoothing.
     ///
@@ -163,6 +171,9 @@ impl ZoomOutOptions {
         }
         if !(self.reanchor_weight.is_finite() && self.reanchor_weight >= 0.0) {
             return bad(format!("reanchor_weight must be finite and >= 0, got {}", self.reanchor_weight));
+        }
+        if !(self.reanchor_last_weight.is_finite() && self.reanchor_last_weight >= 0.0) {
+            return bad(format!("reanchor_last_weight must be finite and >= 0, got {}", self.reanchor_last_weight));
         }
         if self.reanchor_passes > MAX_REANCHOR_PASSES {
             return bad(format!("reanchor_passes must be at most {MAX_REANCHOR_PASSES}, got {}", self.reanchor_passes));
@@ -308,13 +319,15 @@ struct PassPlan {
 }
 
 /// The passes `opts` asks for: the first with `k_start ... k_end` by `step`, then, when `anchored`,
-/// [`ZoomOutOptions::reanchor_passes`] more by `reanchor_step`, each a descent throughout.
+/// [`ZoomOutOptions::reanchor_passes`] more by `reanchor_step`, each a descent throughout, the last at
+/// [`ZoomOutOptions::reanchor_last_weight`].
 fn pass_plans(source: &SpectralBasis, target: &SpectralBasis, opts: &ZoomOutOptions, anchored: bool) -> Result<Vec<PassPlan>> {
     let mut plans = vec![PassPlan { sizes: basis_sizes(source, target, opts)?, weight: opts.anchor_weight, descent_from: opts.descent_from }];
     if anchored {
         let sizes = basis_sizes(source, target, &ZoomOutOptions { step: opts.reanchor_step, ..opts.clone() })?;
-        for _ in 0..opts.reanchor_passes {
-            plans.push(PassPlan { sizes: sizes.clone(), weight: opts.reanchor_weight, descent_from: 0 });
+        for pass in 1..=opts.reanchor_passes {
+            let weight = if pass == opts.reanchor_passes { opts.reanchor_last_weight } else { opts.reanchor_weight };
+            plans.push(PassPlan { sizes: sizes.clone(), weight, descent_from: 0 });
         }
     }
     Ok(plans)
