@@ -115,9 +115,10 @@ pub struct ZoomOutOptions {
     /// scaled back to its own length before the round (anchors on a sphere about the origin, as the
     /// pipeline's registered spheres, stay on it). A vertex the previous pass sent a little astray is then
     /// anchored where its neighbourhood went. 0 = the moved anchors as they are (the twelfth and thirteenth
-    /// sessions). Default 3 (docs/registration.md section 21: Sumner cat-01 -> cat-05 mean NGE 0.0209 ->
-    /// 0.0196, lion-01 -> lion-05 0.0119 -> 0.0108, p95 0.0509 -> 0.0462; 1 and 5 rounds about as good, 10
-    /// no better; the cost is a few milliseconds).
+    /// sessions). Default 3 (docs/registration.md section 21: all 144 Sumner pairs (cube) cat 0.0180 ->
+    /// 0.0177, lion 0.0168 -> 0.0161, none worse by more than 0.002; cat-01 -> cat-05 mean NGE 0.0209 ->
+    /// 0.0202, lion-01 -> lion-05 0.0119 -> 0.0107, p95 0.0509 -> 0.0465; TOSCA 0.0234 -> 0.0229; 1 and 5
+    /// rounds about as good, 10 no better; the cost is a few milliseconds).
     pub reanchor_smoothing: usize,
     /// Anchor weight of the re-anchored passes (finite, >= 0; see [`ZoomOutOptions::anchor_weight`]).
     /// Default 5, the first pass's weight (docs/registration.md section 19: at 2.5 the passes move further
