@@ -99,10 +99,14 @@ pub struct ZoomOutOptions {
     /// looks among `a_S` (both smoothed over the mesh, [`ZoomOutOptions::reanchor_smoothing`]). The given anchors (for the pipeline: the registered spheres) hold the first pass
     /// to the registration; the later passes hold each pass to the previous one, so the low rounds start
     /// again from a map better than the registration. 0 = one pass (the refinement of the tenth and eleventh
-    /// sessions). Default 4 (docs/registration.md section 19 and docs/bench.md: Sumner cat-01 -> cat-05 mean
-    /// NGE 0.0265 -> 0.0209, lion-01 -> lion-05 0.0150 -> 0.0119, all 144 Sumner pairs (cube) 0.0215 ->
-    /// 0.0174; 8 passes give 0.0163 on all 144, 0.0193 on cat-01 -> cat-05, no pair worse, but cost 0.8-1.0 s
-    /// more on that pair, section 20). Measured
+    /// sessions). Default 6 (docs/registration.md sections 19-21 and docs/bench.md: with 4 passes Sumner
+    /// cat-01 -> cat-05 mean NGE 0.0265 -> 0.0209, lion-01 -> lion-05 0.0150 -> 0.0119, all 144 Sumner pairs
+    /// (cube) 0.0215 -> 0.0174; with the smoothed anchors and firmer last pass of section 21, 4 -> 6 passes:
+    /// cat-01 -> cat-05 0.0197 -> 0.0184, lion-01 -> lion-05 0.0107 -> 0.0099, all 144 Sumner pairs
+    /// (cube) cat 0.0173 -> 0.0170 and lion 0.0156 -> 0.0144 (p99 over 0.15 on 3 cat and 3 lion pairs, 4 and 3
+    /// before), all 273 TOSCA test pairs 0.0229 -> 0.0224 against the smoothing alone, every class lower;
+    /// end to end on cat-01 -> cat-05 4.12 -> 4.46 s, medians of 3 alternating runs, docs/registration.md
+    /// section 22). Measured
     /// with the maps refined together
     /// ([`ZoomOutOptions::bidirectional`]); refined apart, the passes raised the built-in sample pair's p99
     /// (0.030 -> 0.048, `cubecorr match` + `eval`).
@@ -143,7 +147,7 @@ impl Default for ZoomOutOptions {
             anchor_weight: 5.0,
             bidirectional: true,
             descent_from: 60,
-            reanchor_passes: 4,
+            reanchor_passes: 6,
             reanchor_step: 20,
             reanchor_smoothing: 3,
             reanchor_weight: 5.0,
