@@ -103,9 +103,9 @@ pub struct ZoomOutOptions {
     /// cat-01 -> cat-05 mean NGE 0.0265 -> 0.0209, lion-01 -> lion-05 0.0150 -> 0.0119, all 144 Sumner pairs
     /// (cube) 0.0215 -> 0.0174; with the smoothed anchors and firmer last pass of section 21, 4 -> 6 passes:
     /// cat-01 -> cat-05 0.0197 -> 0.0184, lion-01 -> lion-05 0.0107 -> 0.0099, all 144 Sumner pairs
-    /// (cube) cat 0.0173 -> 0.0170 and lion 0.0156 -> 0.0144 (p99 over 0.15 on 3 cat and 3 lion pairs, 4 and 3
-    /// before), all 273 TOSCA test pairs 0.0229 -> 0.0224 against the smoothing alone, every class lower;
-    /// end to end on cat-01 -> cat-05 4.12 -> 4.46 s, medians of 3 alternating runs, docs/registration.md
+    /// (cube) cat 0.0173 -> 0.0170 and lion 0.0156 -> 0.0144 (22 pairs better by more than 0.002, none worse;
+    /// p99 over 0.15 on 3 cat and 3 lion pairs, 4 and 3 before), all 273 TOSCA test pairs 0.0227 -> 0.0224
+    /// (7 better, none worse); end to end on cat-01 -> cat-05 4.12 -> 4.46 s, medians of 3 alternating runs, docs/registration.md
     /// section 22). Measured
     /// with the maps refined together
     /// ([`ZoomOutOptions::bidirectional`]); refined apart, the passes raised the built-in sample pair's p99
