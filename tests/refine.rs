@@ -170,7 +170,8 @@ fn reanchored_passes_walk_away_from_misplaced_anchors() {
     };
     let (forward, backward) = (nearest(&turned, &unit.positions), nearest(&unit.positions, &turned));
     let anchors = cubecorr::refine::Anchors { source: &turned, target: &unit.positions };
-    let once = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 20.0, reanchor_weight: 20.0, reanchor_last_weight: 20.0, reanchor_passes: 0, ..ZoomOutOptions::default() };
+    // the passes alone, without the extrapolation of the moved anchors (its own test below)
+    let once = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 20.0, reanchor_weight: 20.0, reanchor_last_weight: 20.0, reanchor_passes: 0, reanchor_extrapolation: 0.0, ..ZoomOutOptions::default() };
     let p = Progress::none();
     let run = |passes: usize| zoomout_pair(&b, &b, &forward, &backward, Some(anchors), &ZoomOutOptions { reanchor_passes: passes, ..once.clone() }, &p, "t").expect("pair");
     let errors: Vec<(f64, f64)> = [0, 2, 4].iter().map(|&n| { let (f, bw) = run(n); (mean_distance(&mesh, &f.vertices), mean_distance(&mesh, &bw.vertices)) }).collect();
@@ -197,6 +198,42 @@ fn reanchored_passes_walk_away_from_misplaced_anchors() {
 }
 
 #[test]
+fn extrapolated_anchors_walk_further_in_as_many_passes() {
+    // the set-up of `reanchored_passes_walk_away_from_misplaced_anchors` (anchors off by a rigid turn of
+    // 0.25 rad, the truth the identity) with anchors so firm that each pass moves the maps only part of the
+    // way: extrapolating the moved anchors (`reanchor_extrapolation`) gets nearer the identity in the same
+    // number of passes than anchoring each pass where the previous one ended
+    let mesh = creature(&CreatureParams::default(), 40);
+    let b = basis(&mesh, 60);
+    let unit = mesh.normalized_unit_area().0;
+    let turn = cubecorr::math::Mat3::from_axis_angle(cubecorr::math::Vec3::new(0.3, 1.0, 0.2).normalize(), 0.25);
+    let turned: Vec<_> = unit.positions.iter().map(|&p| turn * p).collect();
+    let nearest = |from: &[cubecorr::math::Vec3], among: &[cubecorr::math::Vec3]| -> Vec<usize> {
+        from.iter()
+            .map(|&p| (0..among.len()).min_by(|&a, &c| (among[a] - p).length_squared().total_cmp(&(among[c] - p).length_squared())).unwrap())
+            .collect()
+    };
+    let (forward, backward) = (nearest(&turned, &unit.positions), nearest(&unit.positions, &turned));
+    let anchors = cubecorr::refine::Anchors { source: &turned, target: &unit.positions };
+    let firm = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 60.0, reanchor_weight: 60.0, reanchor_last_weight: 60.0, reanchor_passes: 5, ..ZoomOutOptions::default() };
+    let p = Progress::none();
+    let error = |beta: f64| {
+        let (f, bw) = zoomout_pair(&b, &b, &forward, &backward, Some(anchors), &ZoomOutOptions { reanchor_extrapolation: beta, ..firm.clone() }, &p, "t").expect("pair");
+        (mean_distance(&mesh, &f.vertices), mean_distance(&mesh, &bw.vertices))
+    };
+    let (plain, extrapolated) = (error(0.0), error(1.0));
+    println!("mean distance to the identity after 5 passes, forward / backward: start {:.4} / {:.4}, beta 0 {plain:.4?}, beta 1 {extrapolated:.4?} sqrt(area)", mean_distance(&mesh, &forward), mean_distance(&mesh, &backward));
+    // measured: forward 0.0056 without, 0.0026 with (weight 20 instead of 60: 0.0016 and 0.0011; with 2 or 3
+    // passes at weight 60 a full step overshoots, 0.0150 against 0.0167 after 3, so the test takes 5)
+    assert!(extrapolated.0 < 0.7 * plain.0 && extrapolated.1 < 0.7 * plain.1, "beta 0 {plain:?}, beta 1 {extrapolated:?}");
+    // values outside 0 ..= MAX_REANCHOR_EXTRAPOLATION are refused, naming the option
+    for beta in [-0.5, f64::NAN, cubecorr::refine::MAX_REANCHOR_EXTRAPOLATION + 1.0] {
+        let e = zoomout_pair(&b, &b, &forward, &backward, Some(anchors), &ZoomOutOptions { reanchor_extrapolation: beta, ..firm.clone() }, &p, "t");
+        assert!(matches!(&e, Err(cubecorr::Error::InvalidOption { .. }) if e.as_ref().unwrap_err().to_string().contains("reanchor_extrapolation")), "{beta}: {e:?}");
+    }
+}
+
+#[test]
 fn smoothed_moved_anchors_undo_scattered_errors() {
     // two copies of a shape (the truth is the identity) with the source anchors scattered as by a noisy
     // registration: vertex i anchored where a random walk of 3 edges from i ends. Strong anchors hold the
@@ -209,7 +246,8 @@ fn smoothed_moved_anchors_undo_scattered_errors() {
     let start = perturbed_identity(&mesh, 3, 0x9e3779b97f4a7c15);
     let scattered: Vec<_> = start.iter().map(|&j| unit.positions[j]).collect();
     let anchors = cubecorr::refine::Anchors { source: &scattered, target: &unit.positions };
-    let opts = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 50.0, reanchor_weight: 50.0, reanchor_last_weight: 50.0, reanchor_passes: 3, ..ZoomOutOptions::default() };
+    // the smoothing alone, without the extrapolation of the moved anchors
+    let opts = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 50.0, reanchor_weight: 50.0, reanchor_last_weight: 50.0, reanchor_passes: 3, reanchor_extrapolation: 0.0, ..ZoomOutOptions::default() };
     let p = Progress::none();
     let run = |smoothing: usize, passes: usize| {
         let o = ZoomOutOptions { reanchor_smoothing: smoothing, reanchor_passes: passes, ..opts.clone() };

@@ -7,4 +7,4 @@ pub mod squared_distance;
 pub mod zoomout;
 
 pub use kd_tree::KdTree;
-pub use zoomout::{vertex_points, zoomout, zoomout_pair, Anchors, SpectralBasis, ZoomOutMap, ZoomOutOptions, MAX_REANCHOR_PASSES, MAX_REANCHOR_SMOOTHING};
+pub use zoomout::{vertex_points, zoomout, zoomout_pair, Anchors, SpectralBasis, ZoomOutMap, ZoomOutOptions, MAX_REANCHOR_EXTRAPOLATION, MAX_REANCHOR_PASSES, MAX_REANCHOR_SMOOTHING};

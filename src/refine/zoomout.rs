@@ -46,6 +46,10 @@ pub const MAX_REANCHOR_PASSES: usize = 50;
 /// Most rounds of [`ZoomOutOptions::reanchor_smoothing`] [`ZoomOutOptions::check`] accepts.
 pub const MAX_REANCHOR_SMOOTHING: usize = 100;
 
+/// Largest [`ZoomOutOptions::reanchor_extrapolation`] [`ZoomOutOptions::check`] accepts, a bound against
+/// runaway values: on Sumner pairs 2 already makes accurate maps drift (docs/registration.md section 23).
+pub const MAX_REANCHOR_EXTRAPOLATION: f64 = 10.0;
+
 /// Parameters of [`zoomout`]. Basis sizes count eigenfunctions, the constant one included.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -136,6 +140,17 @@ pub struct ZoomOutOptions {
     /// lion-08 0.0123 -> 0.0109, cat-01 -> cat-05 0.0202 -> 0.0197; the pairs whose registration is far off
     /// about 0.0002 worse).
     pub reanchor_last_weight: f64,
+    /// Over-relaxation `beta` of the moved anchors (finite, `0 <= beta <=` [`MAX_REANCHOR_EXTRAPOLATION`]).
+    /// Every re-anchored pass but the last is anchored not at the previous pass's smoothed maps `m` but
+    /// beyond them, at `m + beta (m - p)` scaled back to the length of `m`, with `p` the anchors the previous
+    /// pass was held to (the given anchors for the first re-anchored pass). Each pass moves the maps only
+    /// part of the way from its anchors towards where the spectral term pulls them; going on in the same
+    /// direction lets fewer passes walk further away from the registration's errors. The last pass
+    /// ([`ZoomOutOptions::reanchor_last_weight`]) is anchored at `m` itself, so it settles the maps without
+    /// the extrapolation. 0 = the anchors at `m` in every pass (the fifteenth session's refinement). Default
+    /// 1 (docs/registration.md section 23: Sumner cat-01 -> cat-05 mean NGE 0.0184 -> 0.0147, p95 0.0552
+    /// -> 0.0498; at 1.5 and 2 accurate pairs drift, cat-06 -> cat-05 0.0063 -> 0.0080 / 0.0082).
+    pub reanchor_extrapolation: f64,
 }
 
 impl Default for ZoomOutOptions {
@@ -152,6 +167,7 @@ impl Default for ZoomOutOptions {
             reanchor_smoothing: 3,
             reanchor_weight: 5.0,
             reanchor_last_weight: 10.0,
+            reanchor_extrapolation: 1.0,
         }
     }
 }
@@ -159,7 +175,7 @@ impl Default for ZoomOutOptions {
 impl ZoomOutOptions {
     /// Checks the values: `1 <= k_start <= k_end`, `step >= 1`, `reanchor_step >= 1`, every weight finite and
     /// `>= 0`, at most [`MAX_REANCHOR_PASSES`] re-anchored passes and [`MAX_REANCHOR_SMOOTHING`] rounds of
-    /// smoothing.
+    /// smoothing, the extrapolation in `0 ..= MAX_REANCHOR_EXTRAPOLATION`.
     ///
     /// # Errors
     /// [`crate::Error::InvalidOption`] named `zoomout`, saying which rule failed.
@@ -185,6 +201,12 @@ impl ZoomOutOptions {
         }
         if self.reanchor_smoothing > MAX_REANCHOR_SMOOTHING {
             return bad(format!("reanchor_smoothing must be at most {MAX_REANCHOR_SMOOTHING}, got {}", self.reanchor_smoothing));
+        }
+        if !(0.0..=MAX_REANCHOR_EXTRAPOLATION).contains(&self.reanchor_extrapolation) {
+            return bad(format!(
+                "reanchor_extrapolation must be in 0 ..= {MAX_REANCHOR_EXTRAPOLATION}, got {}",
+                self.reanchor_extrapolation
+            ));
         }
         Ok(())
     }
@@ -292,13 +314,15 @@ pub fn zoomout(
     let mut current = map.to_vec();
     let mut embedding = Vec::new();
     let mut done = 0;
+    // the source anchors of the previous pass (none: the given ones)
+    let mut moved: Option<Vec<crate::math::Vec3>> = None;
     progress.report(stage, 0.0)?;
     for (index, pass) in passes.iter().enumerate() {
         // pass 0 looks from the given source anchors, later ones from where the previous pass sent each vertex
-        let moved: Option<Vec<crate::math::Vec3>> = match anchors {
-            Some(a) if index > 0 => Some(smoothed(current.iter().map(|&j| a.target[j]).collect(), &source.neighbours, opts.reanchor_smoothing)),
-            _ => None,
-        };
+        if let Some(a) = anchors.filter(|_| index > 0) {
+            let before = moved.as_deref().unwrap_or(a.source);
+            moved = Some(moved_anchors(&current, a.target, before, &source.neighbours, opts, pass.extrapolate));
+        }
         let looks = anchors.map(|a| (moved.as_deref().unwrap_or(a.source), a.target));
         for &k in &pass.sizes {
             // the previous round's embedding is not needed any more: freed before this round's buffers are made
@@ -321,18 +345,26 @@ struct PassPlan {
     sizes: Vec<usize>,
     weight: f64,
     descent_from: usize,
+    /// Whether its moved anchors are extrapolated ([`ZoomOutOptions::reanchor_extrapolation`]).
+    extrapolate: bool,
 }
 
 /// The passes `opts` asks for: the first with `k_start ... k_end` by `step`, then, when `anchored`,
 /// [`ZoomOutOptions::reanchor_passes`] more by `reanchor_step`, each a descent throughout, the last at
-/// [`ZoomOutOptions::reanchor_last_weight`].
+/// [`ZoomOutOptions::reanchor_last_weight`] and without [`ZoomOutOptions::reanchor_extrapolation`].
 fn pass_plans(source: &SpectralBasis, target: &SpectralBasis, opts: &ZoomOutOptions, anchored: bool) -> Result<Vec<PassPlan>> {
-    let mut plans = vec![PassPlan { sizes: basis_sizes(source, target, opts)?, weight: opts.anchor_weight, descent_from: opts.descent_from }];
+    let mut plans = vec![PassPlan {
+        sizes: basis_sizes(source, target, opts)?,
+        weight: opts.anchor_weight,
+        descent_from: opts.descent_from,
+        extrapolate: false,
+    }];
     if anchored {
         let sizes = basis_sizes(source, target, &ZoomOutOptions { step: opts.reanchor_step, ..opts.clone() })?;
         for pass in 1..=opts.reanchor_passes {
-            let weight = if pass == opts.reanchor_passes { opts.reanchor_last_weight } else { opts.reanchor_weight };
-            plans.push(PassPlan { sizes: sizes.clone(), weight, descent_from: 0 });
+            let last = pass == opts.reanchor_passes;
+            let weight = if last { opts.reanchor_last_weight } else { opts.reanchor_weight };
+            plans.push(PassPlan { sizes: sizes.clone(), weight, descent_from: 0, extrapolate: !last });
         }
     }
     Ok(plans)
@@ -370,17 +402,19 @@ pub fn zoomout_pair(
     let (mut fwd, mut bwd) = (forward.to_vec(), backward.to_vec());
     let (mut fwd_embedding, mut bwd_embedding) = (Vec::new(), Vec::new());
     let mut done = 0;
+    // the anchors of the previous pass, (source vertices', target vertices'); none: the given ones
+    let mut moved: Option<(Vec<crate::math::Vec3>, Vec<crate::math::Vec3>)> = None;
     progress.report(stage, 0.0)?;
     for (index, pass) in passes.iter().enumerate() {
         // pass 0 looks from the given anchors; a later pass from where the previous one sent each vertex:
         // source vertex i from a_T[fwd[i]] among the a_T, target vertex j from a_S[bwd[j]] among the a_S
-        let moved: Option<(Vec<crate::math::Vec3>, Vec<crate::math::Vec3>)> = match anchors {
-            Some(a) if index > 0 => Some(both(
-                || smoothed(fwd.iter().map(|&j| a.target[j]).collect(), &source.neighbours, opts.reanchor_smoothing),
-                || smoothed(bwd.iter().map(|&i| a.source[i]).collect(), &target.neighbours, opts.reanchor_smoothing),
-            )),
-            _ => None,
-        };
+        if let Some(a) = anchors.filter(|_| index > 0) {
+            let (before_s, before_t) = moved.as_ref().map_or((a.source, a.target), |(s, t)| (&s[..], &t[..]));
+            moved = Some(both(
+                || moved_anchors(&fwd, a.target, before_s, &source.neighbours, opts, pass.extrapolate),
+                || moved_anchors(&bwd, a.source, before_t, &target.neighbours, opts, pass.extrapolate),
+            ));
+        }
         let (fwd_looks, bwd_looks) = match (anchors, &moved) {
             (Some(a), Some((from_s, from_t))) => (Some((&from_s[..], a.target)), Some((&from_t[..], a.source))),
             (Some(a), None) => (Some((a.source, a.target)), Some((a.target, a.source))),
@@ -415,6 +449,32 @@ pub fn zoomout_pair(
         ZoomOutMap { vertices: fwd, k, embedding: fwd_embedding, changed: changed_fwd },
         ZoomOutMap { vertices: bwd, k, embedding: bwd_embedding, changed: changed_bwd },
     ))
+}
+
+/// The anchors of a re-anchored pass for the vertices of one mesh: vertex `v` at `onto[map[v]]`, the anchor
+/// of the vertex the previous pass sent it to, [`smoothed`] over the mesh (`neighbours`), then, for a pass
+/// that `extrapolate`s, moved on by [`ZoomOutOptions::reanchor_extrapolation`] times the step from `before`
+/// (the anchors the previous pass was held to, one per vertex) and scaled back to its length before that.
+fn moved_anchors(
+    map: &[usize],
+    onto: &[crate::math::Vec3],
+    before: &[crate::math::Vec3],
+    neighbours: &[Vec<usize>],
+    opts: &ZoomOutOptions,
+    extrapolate: bool,
+) -> Vec<crate::math::Vec3> {
+    let mut moved = smoothed(map.iter().map(|&j| onto[j]).collect(), neighbours, opts.reanchor_smoothing);
+    let beta = opts.reanchor_extrapolation;
+    if extrapolate && beta > 0.0 {
+        for (m, &b) in moved.iter_mut().zip(before) {
+            let further = *m + (*m - b) * beta;
+            let length = further.length();
+            if length > 0.0 {
+                *m = further * (m.length() / length);
+            }
+        }
+    }
+    moved
 }
 
 /// `rounds` rounds of [`ZoomOutOptions::reanchor_smoothing`] of `positions` (one per vertex of the mesh
