@@ -187,11 +187,22 @@ pub struct MatchOptions {
     pub landmark_distance: f64,
     /// Refinement of the dense maps after the registration ([`Refinement`]). Default `zoomout`.
     pub refinement: Refinement,
+    /// Gate of the re-registration, degrees (finite, >= 0; only with the `zoomout` refinement). After the
+    /// refinement, the rotation that best explains the refined maps (least squares over the sphere points
+    /// of every pair `(i, T(i))` and `(B(j), j)`, both spheres as the sphere maps left them) is compared
+    /// with the kept rotation. When it is more than this many degrees away, the registration runs again
+    /// from it through every level (with the same channels as the restart), its maps are refined in the
+    /// same way, and the new maps are kept when their round trip ([`Bijectivity::round_trip_mean`]) is
+    /// shorter. The refined maps see much of the rotation a far-off registration absorbed (Sumner
+    /// lion-04 -> lion-06: 17 deg of its 27), and the flow does better from a nearer start. `None` = off.
+    /// Default `None` (docs/registration.md section 23: measured on four Sumner pairs, not yet in full).
+    pub reregister_gate: Option<f64>,
     /// Parameters of the ZoomOut refinement of the returned maps ([`crate::refine::ZoomOutOptions`]).
     /// [`prepare`] solves for `max(hks_eigenpairs, zoomout.k_end)` eigenpairs when the refinement is
     /// `zoomout` (at most 2000). Default [`ZoomOutOptions::default`]: 20 ... 200 eigenfunctions by 20,
-    /// anchored on the registered spheres, the search a descent on the mesh from 60 on, then four passes
-    /// anchored on the previous pass's maps (docs/registration.md sections 17 and 19).
+    /// anchored on the registered spheres, the search a descent on the mesh from 60 on, then six passes
+    /// anchored on the previous pass's maps, smoothed and extrapolated (docs/registration.md sections 17
+    /// and 19-23).
     pub zoomout: ZoomOutOptions,
     /// Parameters of the ZoomOut refinement inside the candidate selection
     /// ([`SelectionCriterion::RefinedCurvature`], [`SelectionCriterion::ExtremitiesOrRefinedDistortion`]):
@@ -255,6 +266,7 @@ impl Default for MatchOptions {
             landmark_weight: 0.0,
             landmark_distance: crate::landmarks::LANDMARK_DISTANCE,
             refinement: Refinement::default(),
+            reregister_gate: None,
             zoomout: ZoomOutOptions::default(),
             selection_zoomout: selection_zoomout_default(),
         }
@@ -327,6 +339,9 @@ impl MatchOptions {
         }
         self.zoomout.check()?;
         self.selection_zoomout.check()?;
+        if self.reregister_gate.is_some_and(|g| !(g.is_finite() && g >= 0.0)) {
+            return bad("reregister_gate", format!("must be finite and >= 0, got {:?}", self.reregister_gate));
+        }
         if self.polish_gate.is_some_and(|g| !(g.is_finite() && g >= 0.0)) {
             return bad("polish_gate", format!("must be finite and >= 0, got {:?}", self.polish_gate));
         }
@@ -462,6 +477,8 @@ pub struct MatchReport {
     pub realign_degrees: f64,
     /// The rotation polish ([`MatchOptions::polish_gate`]): `None` when off or not possible.
     pub polish: Option<PolishReport>,
+    /// The re-registration from the refined maps ([`MatchOptions::reregister_gate`]): `None` when off.
+    pub reregistration: Option<ReregistrationReport>,
     /// Landmark pairs `(source vertex, target vertex)` whose geodesic distances were added as channels
     /// ([`MatchOptions::landmark_weight`]; empty when off or when no extremities matched).
     pub landmarks: Vec<(usize, usize)>,
@@ -503,6 +520,18 @@ pub struct PolishReport {
     /// Coarse registrations run for the polish, the one that measured the kept rotation's residual
     /// included.
     pub trials: usize,
+}
+
+/// What the re-registration from the refined maps did ([`MatchOptions::reregister_gate`]).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct ReregistrationReport {
+    /// Angle between the rotation that best explains the refined maps and the kept rotation, degrees.
+    pub degrees: f64,
+    /// Mean round trip of the first maps and, when the gate was passed, of the re-registered ones
+    /// ([`Bijectivity::round_trip_mean`], units of sqrt(source area)).
+    pub round_trips: (f64, Option<f64>),
+    /// Whether the re-registered maps were kept.
+    pub kept: bool,
 }
 
 /// The result of [`run`]: dense maps both ways.
@@ -665,6 +694,10 @@ pub const STAGE_SELECTION: &str = "candidate selection";
 /// fraction of its coarse trial registrations run, then of the check at the finest level.
 pub const STAGE_POLISH: &str = "rotation polish";
 
+/// Progress stage name of the re-registration from the refined maps ([`MatchOptions::reregister_gate`];
+/// only above its gate): 0 while the registration runs again, 0.5 while its maps are refined.
+pub const STAGE_REREGISTRATION: &str = "re-registration";
+
 /// A progress callback mapping a sub-task's fraction `f` to `offset + width * f` of `progress`.
 fn progress_scaled<'p>(progress: &'p Progress<'p>, offset: f64, width: f64) -> impl Fn(&str, f64) -> bool + 'p {
     move |stage: &str, f: f64| progress.report(stage, offset + width * f).is_ok()
@@ -684,6 +717,56 @@ fn nearest_maps(from: &[Vec3], onto: &MeshLocator) -> (Vec<SurfacePoint>, Vec<us
     {
         from.iter().map(|p| (onto.nearest_point(*p), onto.nearest_vertex(*p))).unzip()
     }
+}
+
+/// Dense maps both ways between two meshes: for each source vertex a point and a vertex of the target, and
+/// the other way round.
+struct PairMaps {
+    forward: Vec<SurfacePoint>,
+    forward_vertices: Vec<usize>,
+    backward: Vec<SurfacePoint>,
+    backward_vertices: Vec<usize>,
+    /// Fractions of source and of target vertices whose vertex the refinement changed ((0, 0) unrefined).
+    changed: (f64, f64),
+}
+
+/// The maps of a finished registration: every vertex to the nearest point (and vertex) of the other
+/// registered sphere, reported as stage `maps`.
+fn nearest_pair_maps(reg: &optical_flow::Registration, source: &TriMesh, target: &TriMesh, progress: &Progress) -> Result<PairMaps> {
+    progress.report("maps", 0.0)?;
+    let tgt_locator = MeshLocator::try_new(&reg.tgt_positions, &target.faces)?;
+    let (forward, forward_vertices) = nearest_maps(&reg.src_positions, &tgt_locator);
+    progress.report("maps", 0.5)?;
+    let src_locator = MeshLocator::try_new(&reg.src_positions, &source.faces)?;
+    let (backward, backward_vertices) = nearest_maps(&reg.tgt_positions, &src_locator);
+    progress.report("maps", 1.0)?;
+    Ok(PairMaps { forward, forward_vertices, backward, backward_vertices, changed: (0.0, 0.0) })
+}
+
+/// `maps` from `source` to `target` refined by ZoomOut ([`refine::zoomout_pair`]) in the shapes' spectral
+/// `bases` (source, target), anchored on the registered spheres of `reg`; vertex maps, so each point is its
+/// vertex.
+#[allow(clippy::too_many_arguments)]
+fn refined_pair_maps(
+    maps: &PairMaps,
+    reg: &optical_flow::Registration,
+    source: &TriMesh,
+    target: &TriMesh,
+    bases: &(SpectralBasis, SpectralBasis),
+    zoomout: &ZoomOutOptions,
+    progress: &Progress,
+    stage: &str,
+) -> Result<PairMaps> {
+    let anchors = Anchors { source: &reg.src_positions, target: &reg.tgt_positions };
+    let (fwd, bwd) =
+        refine::zoomout_pair(&bases.0, &bases.1, &maps.forward_vertices, &maps.backward_vertices, Some(anchors), zoomout, progress, stage)?;
+    Ok(PairMaps {
+        forward: refine::vertex_points(&fwd.vertices, target),
+        forward_vertices: fwd.vertices,
+        backward: refine::vertex_points(&bwd.vertices, source),
+        backward_vertices: bwd.vertices,
+        changed: (fwd.changed, bwd.changed),
+    })
 }
 
 fn bijectivity(source: &TriMesh, forward_vertices: &[usize], backward_vertices: &[usize], nt: usize) -> Bijectivity {
@@ -1373,42 +1456,54 @@ pub async fn match_prepared_async(
             finished,
         });
     }
-    let reg = best.finish();
+    let mut reg = best.finish();
     timer.mark("registration");
+
+    let mut maps = nearest_pair_maps(&reg, source, target, progress)?;
+    timer.mark("maps");
+    let mut reregistration = None;
+    if options.refinement == Refinement::Zoomout {
+        let bases = bases.take().unwrap_or_else(|| spectral_bases(src, tgt));
+        maps = refined_pair_maps(&maps, &reg, source, target, &bases, &options.zoomout, progress, STAGE_REFINEMENT)?;
+        timer.mark(STAGE_REFINEMENT);
+        if let Some(gate) = options.reregister_gate {
+            // the rotation the refined maps imply, between the spheres as the sphere maps left them
+            let (mut from, mut onto): (Vec<Vec3>, Vec<Vec3>) = maps.forward_vertices.iter().enumerate().map(|(i, &j)| (src.sphere[i], tgt.sphere[j])).unzip();
+            from.extend(maps.backward_vertices.iter().map(|&i| src.sphere[i]));
+            onto.extend(tgt.sphere.iter().copied());
+            let implied = align::least_squares_rotation(&from, &onto);
+            let degrees = align::rotation_angle_between(implied, rotation).to_degrees();
+            let before = bijectivity(source, &maps.forward_vertices, &maps.backward_vertices, target.vertex_count()).round_trip_mean;
+            let mut report = ReregistrationReport { degrees, round_trips: (before, None), kept: false };
+            if degrees > gate {
+                let hold = |_: &str, _: f64| progress.report(STAGE_REREGISTRATION, 0.0).is_ok();
+                progress.report(STAGE_REREGISTRATION, 0.0)?;
+                let start = rotate(&src.sphere, implied);
+                let mut again = optical_flow::Registrar::new(&start, &source.faces, src_restart, &tgt.sphere, &target.faces, tgt_restart, &restart_opts)?;
+                while !again.is_done() {
+                    run_level(&mut again, engine, &Progress::new(&hold)).await?;
+                }
+                let again = again.finish();
+                let hold = |_: &str, _: f64| progress.report(STAGE_REREGISTRATION, 0.5).is_ok();
+                let nearest = nearest_pair_maps(&again, source, target, &Progress::new(&hold))?;
+                let refined = refined_pair_maps(&nearest, &again, source, target, &bases, &options.zoomout, &Progress::new(&hold), STAGE_REREGISTRATION)?;
+                let after = bijectivity(source, &refined.forward_vertices, &refined.backward_vertices, target.vertex_count()).round_trip_mean;
+                report.round_trips.1 = Some(after);
+                if after < before {
+                    report.kept = true;
+                    (maps, reg, rotation) = (refined, again, implied);
+                }
+                progress.report(STAGE_REREGISTRATION, 1.0)?;
+            }
+            reregistration = Some(report);
+            timer.mark(STAGE_REREGISTRATION);
+        }
+    }
+    let PairMaps { forward, forward_vertices, backward, backward_vertices, changed: refinement_changed } = maps;
     let (gpu_solves, cpu_solves) = {
         let now = engine.solves();
         (now.0 - solves_before.0, now.1 - solves_before.1)
     };
-
-    progress.report("maps", 0.0)?;
-    let tgt_locator = MeshLocator::try_new(&reg.tgt_positions, &target.faces)?;
-    let (mut forward, mut forward_vertices) = nearest_maps(&reg.src_positions, &tgt_locator);
-    progress.report("maps", 0.5)?;
-    let src_locator = MeshLocator::try_new(&reg.src_positions, &source.faces)?;
-    let (mut backward, mut backward_vertices) = nearest_maps(&reg.tgt_positions, &src_locator);
-    progress.report("maps", 1.0)?;
-    timer.mark("maps");
-    let mut refinement_changed = (0.0, 0.0);
-    if options.refinement == Refinement::Zoomout {
-        let (src_basis, tgt_basis) = bases.take().unwrap_or_else(|| spectral_bases(src, tgt));
-        let anchors = Anchors { source: &reg.src_positions, target: &reg.tgt_positions };
-        let (fwd, bwd) = refine::zoomout_pair(
-            &src_basis,
-            &tgt_basis,
-            &forward_vertices,
-            &backward_vertices,
-            Some(anchors),
-            &options.zoomout,
-            progress,
-            STAGE_REFINEMENT,
-        )?;
-        refinement_changed = (fwd.changed, bwd.changed);
-        forward = refine::vertex_points(&fwd.vertices, target);
-        backward = refine::vertex_points(&bwd.vertices, source);
-        forward_vertices = fwd.vertices;
-        backward_vertices = bwd.vertices;
-        timer.mark(STAGE_REFINEMENT);
-    }
     stage_seconds.extend(timer.stages);
 
     let report = MatchReport {
@@ -1421,6 +1516,7 @@ pub async fn match_prepared_async(
         rotation: rows(rotation),
         realign_degrees,
         polish,
+        reregistration,
         landmarks,
         extremity_counts,
         refinement_changed,

@@ -58,6 +58,36 @@ fn recovers_a_pose_deformation_across_remeshing() {
 }
 
 #[test]
+fn reregistration_keeps_the_maps_with_the_shorter_round_trip() {
+    // gate 0: the registration always runs again from the rotation the refined maps imply; the maps with
+    // the shorter mean round trip are returned, and the report says which. A gate no rotation can pass
+    // (180 deg) changes nothing against the re-registration off.
+    let params = CreatureParams::default();
+    let rest_a = creature(&params, RES);
+    let rest_b = remeshed(&params, RES + 4, 3);
+    let a = pose(&rest_a, &params, &Pose::walk());
+    let b = pose(&rest_b, &params, &Pose::sit());
+    let truth = GroundTruth::Pairs { src: (0..a.vertex_count()).collect(), tgt: ground_truth_by_rest_position(&rest_b, &rest_a) };
+    let always = run(&a, &b, &MatchOptions { reregister_gate: Some(0.0), ..small_options() }, &Progress::none()).expect("run");
+    let report = always.report.reregistration.as_ref().expect("reregistration report");
+    let (before, after) = (report.round_trips.0, report.round_trips.1.expect("re-registered at gate 0"));
+    let (mean, _) = mean_nge(&b, &always, &truth);
+    println!("re-registration: {:.2} deg, round trip {before:.4} -> {after:.4}, kept {}, mean NGE {mean:.4}", report.degrees, report.kept);
+    assert_eq!(report.kept, after < before);
+    assert_eq!(always.report.bijectivity.round_trip_mean, if report.kept { after } else { before });
+    assert!(always.report.stage_seconds.iter().any(|(stage, _)| stage == cubecorr::pipeline::STAGE_REREGISTRATION));
+    assert!(mean < 0.05, "mean NGE {mean}");
+    let off = run(&a, &b, &small_options(), &Progress::none()).expect("run");
+    let closed = run(&a, &b, &MatchOptions { reregister_gate: Some(180.0), ..small_options() }, &Progress::none()).expect("run");
+    assert_eq!(closed.forward_vertices, off.forward_vertices);
+    assert_eq!(closed.backward_vertices, off.backward_vertices);
+    let closed = closed.report.reregistration.expect("report");
+    assert!(closed.round_trips.1.is_none() && !closed.kept);
+    assert_eq!(closed.round_trips.0, off.report.bijectivity.round_trip_mean);
+    assert!(off.report.reregistration.is_none());
+}
+
+#[test]
 fn identical_inputs_give_the_identity() {
     let params = CreatureParams::default();
     let a = pose(&creature(&params, RES), &params, &Pose::walk());
@@ -166,6 +196,9 @@ fn bad_options_are_errors() {
     assert!(MatchOptions::from_json(r#"{"zoomout":{"k_end":5000}}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"selection_zoomout":{"step":0}}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"polish_gate":-1}"#).is_err());
+    assert!(MatchOptions::from_json(r#"{"reregister_gate":-1}"#).is_err());
+    assert!(MatchOptions::from_json(r#"{"reregister_gate":3}"#).is_ok());
+    assert!(MatchOptions::from_json(r#"{"zoomout":{"reanchor_extrapolation":-0.5}}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"polish_turns":[10,0]}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"polish_gate":0.5,"polish_turns":[15]}"#).is_ok());
     assert!(MatchOptions::from_json(r#"{"channels":"hks","selection_levels":1}"#).is_ok());
