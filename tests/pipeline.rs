@@ -23,6 +23,18 @@ fn mean_nge(target: &TriMesh, r: &MatchResult, truth: &GroundTruth) -> (f64, f64
     (e.all.mean, e.all.p95)
 }
 
+/// The creature walking and, remeshed (different connectivity), sitting, with the ground truth by nearest
+/// rest position (for each vertex of the first, a vertex of the second).
+fn remeshed_walk_sit() -> (TriMesh, TriMesh, GroundTruth) {
+    let params = CreatureParams::default();
+    let rest_a = creature(&params, RES);
+    let rest_b = remeshed(&params, RES + 4, 3);
+    let a = pose(&rest_a, &params, &Pose::walk());
+    let b = pose(&rest_b, &params, &Pose::sit());
+    let truth = GroundTruth::Pairs { src: (0..a.vertex_count()).collect(), tgt: ground_truth_by_rest_position(&rest_b, &rest_a) };
+    (a, b, truth)
+}
+
 fn transformed(m: &TriMesh, rot: Mat3, scale: f64, shift: Vec3) -> TriMesh {
     TriMesh { positions: m.positions.iter().map(|p| rot * *p * scale + shift).collect(), faces: m.faces.clone() }
 }
@@ -44,13 +56,7 @@ fn recovers_a_known_pose_deformation() {
 #[test]
 fn recovers_a_pose_deformation_across_remeshing() {
     // different connectivity: ground truth by nearest rest position
-    let params = CreatureParams::default();
-    let rest_a = creature(&params, RES);
-    let rest_b = remeshed(&params, RES + 4, 3);
-    let a = pose(&rest_a, &params, &Pose::walk());
-    let b = pose(&rest_b, &params, &Pose::sit());
-    let gt = ground_truth_by_rest_position(&rest_b, &rest_a); // for each vertex of a, a vertex of b
-    let truth = GroundTruth::Pairs { src: (0..a.vertex_count()).collect(), tgt: gt };
+    let (a, b, truth) = remeshed_walk_sit();
     let r = run(&a, &b, &small_options(), &Progress::none()).expect("run");
     let (mean, p95) = mean_nge(&b, &r, &truth);
     println!("remeshed walk -> sit ({} -> {} vertices): mean NGE {mean:.4}, p95 {p95:.4}", a.vertex_count(), b.vertex_count());
@@ -62,12 +68,7 @@ fn reregistration_keeps_the_maps_with_the_shorter_round_trip() {
     // gate 0: the registration always runs again from the rotation the refined maps imply; the maps with
     // the shorter mean round trip are returned, and the report says which. A gate no rotation can pass
     // (180 deg) changes nothing against the re-registration off.
-    let params = CreatureParams::default();
-    let rest_a = creature(&params, RES);
-    let rest_b = remeshed(&params, RES + 4, 3);
-    let a = pose(&rest_a, &params, &Pose::walk());
-    let b = pose(&rest_b, &params, &Pose::sit());
-    let truth = GroundTruth::Pairs { src: (0..a.vertex_count()).collect(), tgt: ground_truth_by_rest_position(&rest_b, &rest_a) };
+    let (a, b, truth) = remeshed_walk_sit();
     let always = run(&a, &b, &MatchOptions { reregister_gate: Some(0.0), ..small_options() }, &Progress::none()).expect("run");
     let report = always.report.reregistration.as_ref().expect("reregistration report");
     let (before, after) = (report.round_trips.0, report.round_trips.1.expect("re-registered at gate 0"));

@@ -153,13 +153,22 @@ fn the_descent_search_finds_what_the_exact_search_finds() {
     }
 }
 
-#[test]
-fn reanchored_passes_walk_away_from_misplaced_anchors() {
-    // two copies of a shape (the truth is the identity) with anchors misplaced as by a registration that is
-    // off by a rigid turn of 0.25 rad: the first pass stays near the anchors' map, each re-anchored pass
-    // starts from where the previous one ended and gets nearer the identity, for both maps
+/// Two copies of the creature (resolution 40; the truth is the identity) with the source anchors misplaced
+/// as by a registration off by a rigid turn of 0.25 rad, and the maps those anchors give (nearest vertices).
+struct TurnedAnchors {
+    mesh: TriMesh,
+    basis: SpectralBasis,
+    /// The unit-area copy whose positions are the target anchors.
+    unit: TriMesh,
+    /// Source anchors: `unit`'s positions turned.
+    turned: Vec<cubecorr::math::Vec3>,
+    forward: Vec<usize>,
+    backward: Vec<usize>,
+}
+
+fn turned_anchors() -> TurnedAnchors {
     let mesh = creature(&CreatureParams::default(), 40);
-    let b = basis(&mesh, 60);
+    let basis = basis(&mesh, 60);
     let unit = mesh.normalized_unit_area().0;
     let turn = cubecorr::math::Mat3::from_axis_angle(cubecorr::math::Vec3::new(0.3, 1.0, 0.2).normalize(), 0.25);
     let turned: Vec<_> = unit.positions.iter().map(|&p| turn * p).collect();
@@ -169,6 +178,15 @@ fn reanchored_passes_walk_away_from_misplaced_anchors() {
             .collect()
     };
     let (forward, backward) = (nearest(&turned, &unit.positions), nearest(&unit.positions, &turned));
+    TurnedAnchors { mesh, basis, unit, turned, forward, backward }
+}
+
+#[test]
+fn reanchored_passes_walk_away_from_misplaced_anchors() {
+    // two copies of a shape (the truth is the identity) with anchors misplaced as by a registration that is
+    // off by a rigid turn of 0.25 rad: the first pass stays near the anchors' map, each re-anchored pass
+    // starts from where the previous one ended and gets nearer the identity, for both maps
+    let TurnedAnchors { mesh, basis: b, unit, turned, forward, backward } = turned_anchors();
     let anchors = cubecorr::refine::Anchors { source: &turned, target: &unit.positions };
     // the passes alone, without the extrapolation of the moved anchors (its own test below)
     let once = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 20.0, reanchor_weight: 20.0, reanchor_last_weight: 20.0, reanchor_passes: 0, reanchor_extrapolation: 0.0, ..ZoomOutOptions::default() };
@@ -203,17 +221,7 @@ fn extrapolated_anchors_walk_further_in_as_many_passes() {
     // 0.25 rad, the truth the identity) with anchors so firm that each pass moves the maps only part of the
     // way: extrapolating the moved anchors (`reanchor_extrapolation`) gets nearer the identity in the same
     // number of passes than anchoring each pass where the previous one ended
-    let mesh = creature(&CreatureParams::default(), 40);
-    let b = basis(&mesh, 60);
-    let unit = mesh.normalized_unit_area().0;
-    let turn = cubecorr::math::Mat3::from_axis_angle(cubecorr::math::Vec3::new(0.3, 1.0, 0.2).normalize(), 0.25);
-    let turned: Vec<_> = unit.positions.iter().map(|&p| turn * p).collect();
-    let nearest = |from: &[cubecorr::math::Vec3], among: &[cubecorr::math::Vec3]| -> Vec<usize> {
-        from.iter()
-            .map(|&p| (0..among.len()).min_by(|&a, &c| (among[a] - p).length_squared().total_cmp(&(among[c] - p).length_squared())).unwrap())
-            .collect()
-    };
-    let (forward, backward) = (nearest(&turned, &unit.positions), nearest(&unit.positions, &turned));
+    let TurnedAnchors { mesh, basis: b, unit, turned, forward, backward } = turned_anchors();
     let anchors = cubecorr::refine::Anchors { source: &turned, target: &unit.positions };
     let firm = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 60.0, reanchor_weight: 60.0, reanchor_last_weight: 60.0, reanchor_passes: 5, ..ZoomOutOptions::default() };
     let p = Progress::none();
