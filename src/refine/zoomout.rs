@@ -149,7 +149,9 @@ pub struct ZoomOutOptions {
     /// ([`ZoomOutOptions::reanchor_last_weight`]) is anchored at `m` itself, so it settles the maps without
     /// the extrapolation. 0 = the anchors at `m` in every pass (the fifteenth session's refinement). Default
     /// 1 (docs/registration.md section 23: Sumner cat-01 -> cat-05 mean NGE 0.0184 -> 0.0147, p95 0.0552
-    /// -> 0.0498; at 1.5 and 2 accurate pairs drift, cat-06 -> cat-05 0.0063 -> 0.0080 / 0.0082).
+    /// -> 0.0498; all 144 Sumner pairs (cube) cat 0.0170 -> 0.0170, lion 0.0144 -> 0.0135, 15 pairs better
+    /// by more than 0.002, 2 worse, accurate cat pairs drifting by about 0.001-0.003; at 1.5 and 2 accurate
+    /// pairs drift more, cat-06 -> cat-05 0.0063 -> 0.0080 / 0.0082).
     pub reanchor_extrapolation: f64,
 }
 
