@@ -195,7 +195,8 @@ pub struct MatchOptions {
     /// same way, and the new maps are kept when their round trip ([`Bijectivity::round_trip_mean`]) is
     /// shorter. The refined maps see much of the rotation a far-off registration absorbed (Sumner
     /// lion-04 -> lion-06: 17 deg of its 27), and the flow does better from a nearer start. `None` = off.
-    /// Default `None` (docs/registration.md section 23: measured on four Sumner pairs, not yet in full).
+    /// Default `None` (docs/registration.md section 23: measured on ten Sumner pairs, not yet on the full
+    /// sets).
     pub reregister_gate: Option<f64>,
     /// Parameters of the ZoomOut refinement of the returned maps ([`crate::refine::ZoomOutOptions`]).
     /// [`prepare`] solves for `max(hks_eigenpairs, zoomout.k_end)` eigenpairs when the refinement is
@@ -471,7 +472,8 @@ pub struct MatchReport {
     pub chosen: usize,
     /// The kept rotation (row-major), mapping the source sphere onto the target sphere: the chosen
     /// candidate's, corrected by [`MatchOptions::realign`] and polished ([`MatchOptions::polish_gate`]) when
-    /// on.
+    /// on, or the refined maps' rotation when the re-registration's maps were kept
+    /// ([`MatchOptions::reregister_gate`]).
     pub rotation: [[f64; 3]; 3],
     /// Angle of the [`MatchOptions::realign`] corrections together, degrees (0 when off).
     pub realign_degrees: f64,
