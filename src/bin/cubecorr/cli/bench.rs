@@ -168,6 +168,30 @@ struct Row {
     consistent_p99: f64,
     /// Turn of the rotation polish, degrees (`MatchReport::polish`; `None` when the polish is off).
     polish_degrees: Option<f64>,
+    /// Angle between the refined maps' best rotation and the kept one, degrees, and whether the pair was
+    /// re-registered and its new maps kept (`MatchReport::reregistration`; `None` when the gate is off).
+    reregistration: Option<(f64, RerunOutcome)>,
+}
+
+/// What the re-registration did with a pair (`MatchOptions::reregister_gate`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum RerunOutcome {
+    /// The angle was under the gate: no second registration.
+    UnderGate,
+    /// Re-registered, and the first maps kept (their round trip was shorter).
+    Refused,
+    /// Re-registered, and the new maps kept.
+    Kept,
+}
+
+impl RerunOutcome {
+    fn label(self) -> &'static str {
+        match self {
+            RerunOutcome::UnderGate => "under_gate",
+            RerunOutcome::Refused => "refused",
+            RerunOutcome::Kept => "kept",
+        }
+    }
 }
 
 pub fn run(args: Args) -> Result<i32> {
@@ -233,8 +257,15 @@ pub fn run(args: Args) -> Result<i32> {
                 gname,
                 if row.status.is_empty() {
                     format!(
-                        "mean {:.4} p95 {:.4} border {:.4} in {:.2} s (+ {:.2} s evaluation)",
-                        row.mean, row.p95, row.border_mean, row.seconds, row.eval_seconds
+                        "mean {:.4} p95 {:.4} border {:.4} in {:.2} s (+ {:.2} s evaluation){}",
+                        row.mean,
+                        row.p95,
+                        row.border_mean,
+                        row.seconds,
+                        row.eval_seconds,
+                        row.reregistration
+                            .map(|(d, o)| format!(", re-registration at {d:.1} deg: {}", o.label()))
+                            .unwrap_or_default()
                     )
                 } else {
                     row.status.clone()
@@ -304,16 +335,24 @@ fn run_pair(
         consistent_mean: consistent.mean,
         consistent_p99: consistent.p99,
         polish_degrees: result.report.polish.as_ref().map(|p| p.degrees),
+        reregistration: result.report.reregistration.as_ref().map(|r| {
+            let outcome = match (r.round_trips.1, r.kept) {
+                (None, _) => RerunOutcome::UnderGate,
+                (Some(_), false) => RerunOutcome::Refused,
+                (Some(_), true) => RerunOutcome::Kept,
+            };
+            (r.degrees, outcome)
+        }),
         ..Row::default()
     })
 }
 
 fn write_tables(dir: &Path, rows: &[Row]) -> Result<()> {
-    let mut csv = String::from("category,source,target,grid,status,mean,median,p95,p99,border_mean,border_count,cqc_05,seconds,eval_seconds,candidates,gt_inconsistent,consistent_mean,consistent_p99,polish_degrees\n");
+    let mut csv = String::from("category,source,target,grid,status,mean,median,p95,p99,border_mean,border_count,cqc_05,seconds,eval_seconds,candidates,gt_inconsistent,consistent_mean,consistent_p99,polish_degrees,reregister_degrees,reregistration\n");
     for r in rows {
         let _ = writeln!(
             csv,
-            "{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.4},{:.3},{:.3},{},{},{:.6},{:.6},{}",
+            "{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.4},{:.3},{:.3},{},{},{:.6},{:.6},{},{},{}",
             r.category,
             r.source,
             r.target,
@@ -332,7 +371,9 @@ fn write_tables(dir: &Path, rows: &[Row]) -> Result<()> {
             r.inconsistent,
             r.consistent_mean,
             r.consistent_p99,
-            r.polish_degrees.map(|d| format!("{d:.2}")).unwrap_or_default()
+            r.polish_degrees.map(|d| format!("{d:.2}")).unwrap_or_default(),
+            r.reregistration.map(|(d, _)| format!("{d:.2}")).unwrap_or_default(),
+            r.reregistration.map(|(_, o)| o.label()).unwrap_or_default()
         );
     }
     std::fs::write(dir.join("results.csv"), csv)?;
