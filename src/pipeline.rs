@@ -198,6 +198,10 @@ pub struct MatchOptions {
     /// Default `None` (docs/registration.md section 23: measured on ten Sumner pairs, not yet on the full
     /// sets).
     pub reregister_gate: Option<f64>,
+    /// Most re-registrations of one match (1 ..= [`MAX_REREGISTER_ROUNDS`]; only with `reregister_gate`).
+    /// A further one runs when the last one's maps were kept and the rotation they imply is still more than
+    /// the gate away from the one they were registered from. Default 1.
+    pub reregister_rounds: usize,
     /// Parameters of the ZoomOut refinement of the returned maps ([`crate::refine::ZoomOutOptions`]).
     /// [`prepare`] solves for `max(hks_eigenpairs, zoomout.k_end)` eigenpairs when the refinement is
     /// `zoomout` (at most 2000). Default [`ZoomOutOptions::default`]: 20 ... 200 eigenfunctions by 20,
@@ -268,6 +272,7 @@ impl Default for MatchOptions {
             landmark_distance: crate::landmarks::LANDMARK_DISTANCE,
             refinement: Refinement::default(),
             reregister_gate: None,
+            reregister_rounds: 1,
             zoomout: ZoomOutOptions::default(),
             selection_zoomout: selection_zoomout_default(),
         }
@@ -342,6 +347,9 @@ impl MatchOptions {
         self.selection_zoomout.check()?;
         if self.reregister_gate.is_some_and(|g| !(g.is_finite() && g >= 0.0)) {
             return bad("reregister_gate", format!("must be finite and >= 0, got {:?}", self.reregister_gate));
+        }
+        if !(1..=MAX_REREGISTER_ROUNDS).contains(&self.reregister_rounds) {
+            return bad("reregister_rounds", format!("must be 1 ..= {MAX_REREGISTER_ROUNDS}, got {}", self.reregister_rounds));
         }
         if self.polish_gate.is_some_and(|g| !(g.is_finite() && g >= 0.0)) {
             return bad("polish_gate", format!("must be finite and >= 0, got {:?}", self.polish_gate));
@@ -479,8 +487,9 @@ pub struct MatchReport {
     pub realign_degrees: f64,
     /// The rotation polish ([`MatchOptions::polish_gate`]): `None` when off or not possible.
     pub polish: Option<PolishReport>,
-    /// The re-registration from the refined maps ([`MatchOptions::reregister_gate`]): `None` when off.
-    pub reregistration: Option<ReregistrationReport>,
+    /// The re-registrations from the refined maps ([`MatchOptions::reregister_gate`]), one per round looked
+    /// at, in order: every one but the last was kept; empty when off.
+    pub reregistration: Vec<ReregistrationReport>,
     /// Landmark pairs `(source vertex, target vertex)` whose geodesic distances were added as channels
     /// ([`MatchOptions::landmark_weight`]; empty when off or when no extremities matched).
     pub landmarks: Vec<(usize, usize)>,
@@ -699,6 +708,9 @@ pub const STAGE_POLISH: &str = "rotation polish";
 /// Progress stage name of the re-registration from the refined maps ([`MatchOptions::reregister_gate`];
 /// only above its gate): 0 while the registration runs again, 0.5 while its maps are refined.
 pub const STAGE_REREGISTRATION: &str = "re-registration";
+
+/// Most re-registrations one match may run ([`MatchOptions::reregister_rounds`]).
+pub const MAX_REREGISTER_ROUNDS: usize = 5;
 
 /// A progress callback mapping a sub-task's fraction `f` to `offset + width * f` of `progress`.
 fn progress_scaled<'p>(progress: &'p Progress<'p>, offset: f64, width: f64) -> impl Fn(&str, f64) -> bool + 'p {
@@ -1463,12 +1475,16 @@ pub async fn match_prepared_async(
 
     let mut maps = nearest_pair_maps(&reg, source, target, progress)?;
     timer.mark("maps");
-    let mut reregistration = None;
+    let mut reregistration = Vec::new();
     if options.refinement == Refinement::Zoomout {
         let bases = bases.take().unwrap_or_else(|| spectral_bases(src, tgt));
         maps = refined_pair_maps(&maps, &reg, source, target, &bases, &options.zoomout, progress, STAGE_REFINEMENT)?;
         timer.mark(STAGE_REFINEMENT);
-        if let Some(gate) = options.reregister_gate {
+        let gate = options.reregister_gate.unwrap_or(f64::INFINITY);
+        let rounds = if options.reregister_gate.is_some() { options.reregister_rounds } else { 0 };
+        while reregistration.len() < rounds {
+            // each round its share of the stage's progress
+            let at = |f: f64| (reregistration.len() as f64 + f) / rounds as f64;
             // the rotation the refined maps imply, between the spheres as the sphere maps left them
             let (mut from, mut onto): (Vec<Vec3>, Vec<Vec3>) = maps.forward_vertices.iter().enumerate().map(|(i, &j)| (src.sphere[i], tgt.sphere[j])).unzip();
             from.extend(maps.backward_vertices.iter().map(|&i| src.sphere[i]));
@@ -1478,15 +1494,15 @@ pub async fn match_prepared_async(
             let before = bijectivity(source, &maps.forward_vertices, &maps.backward_vertices, target.vertex_count()).round_trip_mean;
             let mut report = ReregistrationReport { degrees, round_trips: (before, None), kept: false };
             if degrees > gate {
-                let hold = |_: &str, _: f64| progress.report(STAGE_REREGISTRATION, 0.0).is_ok();
-                progress.report(STAGE_REREGISTRATION, 0.0)?;
+                let hold = |_: &str, _: f64| progress.report(STAGE_REREGISTRATION, at(0.0)).is_ok();
+                progress.report(STAGE_REREGISTRATION, at(0.0))?;
                 let start = rotate(&src.sphere, implied);
                 let mut again = optical_flow::Registrar::new(&start, &source.faces, src_restart, &tgt.sphere, &target.faces, tgt_restart, &restart_opts)?;
                 while !again.is_done() {
                     run_level(&mut again, engine, &Progress::new(&hold)).await?;
                 }
                 let again = again.finish();
-                let hold = |_: &str, _: f64| progress.report(STAGE_REREGISTRATION, 0.5).is_ok();
+                let hold = |_: &str, _: f64| progress.report(STAGE_REREGISTRATION, at(0.5)).is_ok();
                 let nearest = nearest_pair_maps(&again, source, target, &Progress::new(&hold))?;
                 let refined = refined_pair_maps(&nearest, &again, source, target, &bases, &options.zoomout, &Progress::new(&hold), STAGE_REREGISTRATION)?;
                 let after = bijectivity(source, &refined.forward_vertices, &refined.backward_vertices, target.vertex_count()).round_trip_mean;
@@ -1495,9 +1511,15 @@ pub async fn match_prepared_async(
                     report.kept = true;
                     (maps, reg, rotation) = (refined, again, implied);
                 }
-                progress.report(STAGE_REREGISTRATION, 1.0)?;
+                progress.report(STAGE_REREGISTRATION, at(1.0))?;
             }
-            reregistration = Some(report);
+            let go_on = report.kept;
+            reregistration.push(report);
+            if !go_on {
+                break;
+            }
+        }
+        if rounds > 0 {
             timer.mark(STAGE_REREGISTRATION);
         }
     }

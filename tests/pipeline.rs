@@ -66,26 +66,39 @@ fn recovers_a_pose_deformation_across_remeshing() {
 #[test]
 fn reregistration_keeps_the_maps_with_the_shorter_round_trip() {
     // gate 0: the registration always runs again from the rotation the refined maps imply; the maps with
-    // the shorter mean round trip are returned, and the report says which. A gate no rotation can pass
-    // (180 deg) changes nothing against the re-registration off.
-    let (a, b, truth) = remeshed_walk_sit();
-    let always = run(&a, &b, &MatchOptions { reregister_gate: Some(0.0), ..small_options() }, &Progress::none()).expect("run");
-    let report = always.report.reregistration.as_ref().expect("reregistration report");
-    let (before, after) = (report.round_trips.0, report.round_trips.1.expect("re-registered at gate 0"));
+    // the shorter mean round trip are returned, and the report says which. With three rounds a further one
+    // runs only after a kept one, from the maps it kept. A gate no rotation can pass (180 deg) changes
+    // nothing against the re-registration off. The built-in sample pair (identity ground truth): with these
+    // options its first two rounds were kept and the third refused.
+    let (a, b) = (sample("creature-walk").expect("sample"), sample("creature-sit").expect("sample"));
+    let truth = GroundTruth::Identity;
+    let always = run(&a, &b, &MatchOptions { reregister_gate: Some(0.0), reregister_rounds: 3, ..small_options() }, &Progress::none()).expect("run");
+    let rounds = &always.report.reregistration;
+    assert!((1..=3).contains(&rounds.len()), "{} rounds", rounds.len());
     let (mean, _) = mean_nge(&b, &always, &truth);
-    println!("re-registration: {:.2} deg, round trip {before:.4} -> {after:.4}, kept {}, mean NGE {mean:.4}", report.degrees, report.kept);
-    assert_eq!(report.kept, after < before);
-    assert_eq!(always.report.bijectivity.round_trip_mean, if report.kept { after } else { before });
-    assert!(always.report.stage_seconds.iter().any(|(stage, _)| stage == cubecorr::pipeline::STAGE_REREGISTRATION));
+    for (k, report) in rounds.iter().enumerate() {
+        let (before, after) = (report.round_trips.0, report.round_trips.1.expect("re-registered at gate 0"));
+        println!("round {k}: {:.2} deg, round trip {before:.4} -> {after:.4}, kept {}", report.degrees, report.kept);
+        assert_eq!(report.kept, after < before);
+        if k + 1 < rounds.len() {
+            assert!(report.kept, "round {k} was refused but round {} ran", k + 1);
+            assert_eq!(rounds[k + 1].round_trips.0, after, "round {} did not start from round {k}'s maps", k + 1);
+        }
+    }
+    println!("mean NGE {mean:.4}");
+    let last = rounds.last().unwrap();
+    let returned = if last.kept { last.round_trips.1.unwrap() } else { last.round_trips.0 };
+    assert_eq!(always.report.bijectivity.round_trip_mean, returned);
+    assert!(always.report.stage_seconds.iter().filter(|(stage, _)| stage == cubecorr::pipeline::STAGE_REREGISTRATION).count() == 1);
     assert!(mean < 0.05, "mean NGE {mean}");
     let off = run(&a, &b, &small_options(), &Progress::none()).expect("run");
-    let closed = run(&a, &b, &MatchOptions { reregister_gate: Some(180.0), ..small_options() }, &Progress::none()).expect("run");
+    let closed = run(&a, &b, &MatchOptions { reregister_gate: Some(180.0), reregister_rounds: 3, ..small_options() }, &Progress::none()).expect("run");
     assert_eq!(closed.forward_vertices, off.forward_vertices);
     assert_eq!(closed.backward_vertices, off.backward_vertices);
-    let closed = closed.report.reregistration.expect("report");
+    let [closed] = closed.report.reregistration.as_slice() else { panic!("one report under a closed gate: {:?}", closed.report.reregistration) };
     assert!(closed.round_trips.1.is_none() && !closed.kept);
     assert_eq!(closed.round_trips.0, off.report.bijectivity.round_trip_mean);
-    assert!(off.report.reregistration.is_none());
+    assert!(off.report.reregistration.is_empty());
 }
 
 #[test]
@@ -199,6 +212,9 @@ fn bad_options_are_errors() {
     assert!(MatchOptions::from_json(r#"{"polish_gate":-1}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"reregister_gate":-1}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"reregister_gate":3}"#).is_ok());
+    assert!(MatchOptions::from_json(r#"{"reregister_rounds":0}"#).is_err());
+    assert!(MatchOptions::from_json(r#"{"reregister_rounds":6}"#).is_err());
+    assert!(MatchOptions::from_json(r#"{"reregister_gate":5,"reregister_rounds":3}"#).is_ok());
     assert!(MatchOptions::from_json(r#"{"zoomout":{"reanchor_extrapolation":-0.5}}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"polish_turns":[10,0]}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"polish_gate":0.5,"polish_turns":[15]}"#).is_ok());

@@ -168,9 +168,10 @@ struct Row {
     consistent_p99: f64,
     /// Turn of the rotation polish, degrees (`MatchReport::polish`; `None` when the polish is off).
     polish_degrees: Option<f64>,
-    /// Angle between the refined maps' best rotation and the kept one, degrees, and whether the pair was
-    /// re-registered and its new maps kept (`MatchReport::reregistration`; `None` when the gate is off).
-    reregistration: Option<(f64, RerunOutcome)>,
+    /// Each re-registration round looked at (`MatchReport::reregistration`; empty when the gate is off): the
+    /// angle between the refined maps' best rotation and the one they were registered from, degrees, and
+    /// what was done.
+    reregistration: Vec<(f64, RerunOutcome)>,
 }
 
 /// What the re-registration did with a pair (`MatchOptions::reregister_gate`).
@@ -263,9 +264,7 @@ pub fn run(args: Args) -> Result<i32> {
                         row.border_mean,
                         row.seconds,
                         row.eval_seconds,
-                        row.reregistration
-                            .map(|(d, o)| format!(", re-registration at {d:.1} deg: {}", o.label()))
-                            .unwrap_or_default()
+                        row.reregistration.iter().map(|(d, o)| format!(", re-registration at {d:.1} deg: {}", o.label())).collect::<String>()
                     )
                 } else {
                     row.status.clone()
@@ -335,14 +334,19 @@ fn run_pair(
         consistent_mean: consistent.mean,
         consistent_p99: consistent.p99,
         polish_degrees: result.report.polish.as_ref().map(|p| p.degrees),
-        reregistration: result.report.reregistration.as_ref().map(|r| {
-            let outcome = match (r.round_trips.1, r.kept) {
-                (None, _) => RerunOutcome::UnderGate,
-                (Some(_), false) => RerunOutcome::Refused,
-                (Some(_), true) => RerunOutcome::Kept,
-            };
-            (r.degrees, outcome)
-        }),
+        reregistration: result
+            .report
+            .reregistration
+            .iter()
+            .map(|r| {
+                let outcome = match (r.round_trips.1, r.kept) {
+                    (None, _) => RerunOutcome::UnderGate,
+                    (Some(_), false) => RerunOutcome::Refused,
+                    (Some(_), true) => RerunOutcome::Kept,
+                };
+                (r.degrees, outcome)
+            })
+            .collect(),
         ..Row::default()
     })
 }
@@ -372,8 +376,8 @@ fn write_tables(dir: &Path, rows: &[Row]) -> Result<()> {
             r.consistent_mean,
             r.consistent_p99,
             r.polish_degrees.map(|d| format!("{d:.2}")).unwrap_or_default(),
-            r.reregistration.map(|(d, _)| format!("{d:.2}")).unwrap_or_default(),
-            r.reregistration.map(|(_, o)| o.label()).unwrap_or_default()
+            r.reregistration.iter().map(|(d, _)| format!("{d:.2}")).collect::<Vec<_>>().join(";"),
+            r.reregistration.iter().map(|(_, o)| o.label()).collect::<Vec<_>>().join(";")
         );
     }
     std::fs::write(dir.join("results.csv"), csv)?;
