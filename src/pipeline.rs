@@ -195,12 +195,13 @@ pub struct MatchOptions {
     /// same way, and the new maps are kept when their round trip ([`Bijectivity::round_trip_mean`]) is
     /// shorter. The refined maps see much of the rotation a far-off registration absorbed (Sumner
     /// lion-04 -> lion-06: 17 deg of its 27), and the flow does better from a nearer start. `None` = off.
-    /// Default `None` (docs/registration.md section 23: measured on ten Sumner pairs, not yet on the full
-    /// sets).
+    /// Default **5** (docs/registration.md section 24: over the full Sumner and TOSCA sets; the accurate
+    /// pairs sit under it, cat-01 -> cat-05 at 1.9 deg, the built-in sample pair at 1.6).
     pub reregister_gate: Option<f64>,
     /// Most re-registrations of one match (1 ..= [`MAX_REREGISTER_ROUNDS`]; only with `reregister_gate`).
     /// A further one runs when the last one's maps were kept and the rotation they imply is still more than
-    /// the gate away from the one they were registered from. Default 1.
+    /// the gate away from the one they were registered from. Default 3 (section 24: Sumner cat-07 -> cat-05
+    /// keeps two rounds, mean NGE 0.1196 -> 0.0685 -> 0.0179).
     pub reregister_rounds: usize,
     /// Parameters of the ZoomOut refinement of the returned maps ([`crate::refine::ZoomOutOptions`]).
     /// [`prepare`] solves for `max(hks_eigenpairs, zoomout.k_end)` eigenpairs when the refinement is
@@ -271,8 +272,8 @@ impl Default for MatchOptions {
             landmark_weight: 0.0,
             landmark_distance: crate::landmarks::LANDMARK_DISTANCE,
             refinement: Refinement::default(),
-            reregister_gate: None,
-            reregister_rounds: 1,
+            reregister_gate: Some(5.0),
+            reregister_rounds: 3,
             zoomout: ZoomOutOptions::default(),
             selection_zoomout: selection_zoomout_default(),
         }

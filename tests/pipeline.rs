@@ -91,7 +91,7 @@ fn reregistration_keeps_the_maps_with_the_shorter_round_trip() {
     assert_eq!(always.report.bijectivity.round_trip_mean, returned);
     assert!(always.report.stage_seconds.iter().filter(|(stage, _)| stage == cubecorr::pipeline::STAGE_REREGISTRATION).count() == 1);
     assert!(mean < 0.05, "mean NGE {mean}");
-    let off = run(&a, &b, &small_options(), &Progress::none()).expect("run");
+    let off = run(&a, &b, &MatchOptions { reregister_gate: None, ..small_options() }, &Progress::none()).expect("run");
     let closed = run(&a, &b, &MatchOptions { reregister_gate: Some(180.0), reregister_rounds: 3, ..small_options() }, &Progress::none()).expect("run");
     assert_eq!(closed.forward_vertices, off.forward_vertices);
     assert_eq!(closed.backward_vertices, off.backward_vertices);
