@@ -240,11 +240,14 @@ fn the_rotation_polish_mends_a_far_off_rotation() {
         let e = evaluate_forward(&tgt, &r.forward, &vec![false; r.forward.len()], &GroundTruth::Identity, &Progress::none()).expect("evaluate");
         (r.report, e.all.mean)
     };
-    let (plain, plain_mean) = mean_of(&MatchOptions { polish_gate: None, ..MatchOptions::default() });
+    // the re-registration off in both runs: it mends much of the same rotation (docs/registration.md
+    // section 24), and this test is of the polish
+    let defaults = MatchOptions { reregister_gate: None, ..MatchOptions::default() };
+    let (plain, plain_mean) = mean_of(&MatchOptions { polish_gate: None, ..defaults.clone() });
     assert!(plain.polish.is_none(), "the polish was off");
     assert!(polish_fractions.borrow().is_empty());
     assert_eq!(MatchOptions::default().polish_gate, Some(0.5));
-    let (polished, polished_mean) = mean_of(&MatchOptions::default());
+    let (polished, polished_mean) = mean_of(&defaults);
     let fractions = polish_fractions.borrow();
     assert!(fractions.windows(2).all(|w| w[0] <= w[1]) && fractions.first() == Some(&0.0) && fractions.last() == Some(&1.0), "polish progress {fractions:?}");
     let p = polished.polish.expect("polish report");
@@ -264,8 +267,10 @@ fn the_rotation_polish_keeps_a_rotation_whose_full_registration_fits_better() {
     // NGE 0.17 -> 0.42 when it was taken); the check at the finest level keeps the rotation, so the map is
     // the one without the polish
     let Some((src, tgt)) = sumner_pair("lion-06", "lion-07") else { return };
-    let plain = run(&src, &tgt, &MatchOptions { polish_gate: None, ..MatchOptions::default() }, &Progress::none()).expect("match");
-    let polished = run(&src, &tgt, &MatchOptions::default(), &Progress::none()).expect("match");
+    // the re-registration off in both runs, as in the test above
+    let defaults = MatchOptions { reregister_gate: None, ..MatchOptions::default() };
+    let plain = run(&src, &tgt, &MatchOptions { polish_gate: None, ..defaults.clone() }, &Progress::none()).expect("match");
+    let polished = run(&src, &tgt, &defaults, &Progress::none()).expect("match");
     let p = polished.report.polish.clone().expect("polish report");
     println!("lion-06 -> lion-07: polish {p:?}");
     assert!(p.residual_before > 0.5 && p.residual_after < p.residual_before, "the pair no longer exercises the check: {p:?}");
