@@ -215,6 +215,9 @@ fn bad_options_are_errors() {
     assert!(MatchOptions::from_json(r#"{"reregister_rounds":0}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"reregister_rounds":6}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"reregister_gate":5,"reregister_rounds":3}"#).is_ok());
+    // on by default, and null turns it off (README, docs/registration.md section 24)
+    assert_eq!(MatchOptions::default().reregister_gate, Some(5.0));
+    assert_eq!(MatchOptions::from_json(r#"{"reregister_gate":null}"#).expect("null is off").reregister_gate, None);
     assert!(MatchOptions::from_json(r#"{"zoomout":{"reanchor_extrapolation":-0.5}}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"polish_turns":[10,0]}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"polish_gate":0.5,"polish_turns":[15]}"#).is_ok());
