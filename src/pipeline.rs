@@ -707,7 +707,8 @@ pub const STAGE_SELECTION: &str = "candidate selection";
 pub const STAGE_POLISH: &str = "rotation polish";
 
 /// Progress stage name of the re-registration from the refined maps ([`MatchOptions::reregister_gate`];
-/// only above its gate): 0 while the registration runs again, 0.5 while its maps are refined.
+/// only above its gate): in round `k` (from 0) of at most `n` ([`MatchOptions::reregister_rounds`]), `k / n`
+/// while the registration runs again and `(k + 0.5) / n` while its maps are refined; 1 when the rounds end.
 pub const STAGE_REREGISTRATION: &str = "re-registration";
 
 /// Most re-registrations one match may run ([`MatchOptions::reregister_rounds`]).
@@ -1481,8 +1482,10 @@ pub async fn match_prepared_async(
         let bases = bases.take().unwrap_or_else(|| spectral_bases(src, tgt));
         maps = refined_pair_maps(&maps, &reg, source, target, &bases, &options.zoomout, progress, STAGE_REFINEMENT)?;
         timer.mark(STAGE_REFINEMENT);
-        let gate = options.reregister_gate.unwrap_or(f64::INFINITY);
-        let rounds = if options.reregister_gate.is_some() { options.reregister_rounds } else { 0 };
+        let (gate, rounds) = match options.reregister_gate {
+            Some(gate) => (gate, options.reregister_rounds),
+            None => (f64::INFINITY, 0),
+        };
         while reregistration.len() < rounds {
             // each round its share of the stage's progress
             let at = |f: f64| (reregistration.len() as f64 + f) / rounds as f64;
@@ -1519,6 +1522,9 @@ pub async fn match_prepared_async(
             if !go_on {
                 break;
             }
+        }
+        if reregistration.iter().any(|r| r.round_trips.1.is_some()) {
+            progress.report(STAGE_REREGISTRATION, 1.0)?;
         }
         if rounds > 0 {
             timer.mark(STAGE_REREGISTRATION);

@@ -72,7 +72,16 @@ fn reregistration_keeps_the_maps_with_the_shorter_round_trip() {
     // options its first two rounds were kept and the third refused.
     let (a, b) = (sample("creature-walk").expect("sample"), sample("creature-sit").expect("sample"));
     let truth = GroundTruth::Identity;
-    let always = run(&a, &b, &MatchOptions { reregister_gate: Some(0.0), reregister_rounds: 3, ..small_options() }, &Progress::none()).expect("run");
+    let fractions = std::cell::RefCell::new(Vec::new());
+    let record = |stage: &str, f: f64| {
+        if stage == cubecorr::pipeline::STAGE_REREGISTRATION {
+            fractions.borrow_mut().push(f);
+        }
+        true
+    };
+    let always = run(&a, &b, &MatchOptions { reregister_gate: Some(0.0), reregister_rounds: 3, ..small_options() }, &Progress::new(&record)).expect("run");
+    let fractions = fractions.into_inner();
+    assert!(fractions.windows(2).all(|w| w[0] <= w[1]) && fractions.last() == Some(&1.0), "re-registration progress {fractions:?}");
     let rounds = &always.report.reregistration;
     assert!((1..=3).contains(&rounds.len()), "{} rounds", rounds.len());
     let (mean, _) = mean_nge(&b, &always, &truth);
