@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 
 use cubecorr::eval::{inconsistent_rows, DistanceTable, GroundTruth, HeatGeodesics, HeatOptions, TRUTH_INCONSISTENCY};
 use cubecorr::evaluate::evaluate_forward_with;
-use cubecorr::pipeline::{match_prepared_with, prepare, FlowEngine, Grid, MatchOptions, PreparedShape};
+use cubecorr::pipeline::{match_prepared_with, prepare, FlowEngine, Grid, MatchOptions, PreparedShape, ReregistrationReport};
 use cubecorr::{Progress, Result, TriMesh};
 
 use super::common::{load, Stopwatch};
@@ -168,30 +168,17 @@ struct Row {
     consistent_p99: f64,
     /// Turn of the rotation polish, degrees (`MatchReport::polish`; `None` when the polish is off).
     polish_degrees: Option<f64>,
-    /// Each re-registration round looked at (`MatchReport::reregistration`; empty when the gate is off): the
-    /// angle between the refined maps' best rotation and the one they were registered from, degrees, and
-    /// what was done.
-    reregistration: Vec<(f64, RerunOutcome)>,
+    /// Each re-registration round looked at (`MatchReport::reregistration`; empty when the gate is off).
+    reregistration: Vec<ReregistrationReport>,
 }
 
-/// What the re-registration did with a pair (`MatchOptions::reregister_gate`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum RerunOutcome {
-    /// The angle was under the gate: no second registration.
-    UnderGate,
-    /// Re-registered, and the first maps kept (their round trip was shorter).
-    Refused,
-    /// Re-registered, and the new maps kept.
-    Kept,
-}
-
-impl RerunOutcome {
-    fn label(self) -> &'static str {
-        match self {
-            RerunOutcome::UnderGate => "under_gate",
-            RerunOutcome::Refused => "refused",
-            RerunOutcome::Kept => "kept",
-        }
+/// What a re-registration round did: `under_gate` (no second registration), `refused` (re-registered, the
+/// first maps kept for their shorter round trip) or `kept` (the new maps kept).
+fn rerun_label(r: &ReregistrationReport) -> &'static str {
+    match (r.round_trips.1, r.kept) {
+        (None, _) => "under_gate",
+        (Some(_), false) => "refused",
+        (Some(_), true) => "kept",
     }
 }
 
@@ -264,7 +251,7 @@ pub fn run(args: Args) -> Result<i32> {
                         row.border_mean,
                         row.seconds,
                         row.eval_seconds,
-                        row.reregistration.iter().map(|(d, o)| format!(", re-registration at {d:.1} deg: {}", o.label())).collect::<String>()
+                        row.reregistration.iter().map(|r| format!(", re-registration at {:.1} deg: {}", r.degrees, rerun_label(r))).collect::<String>()
                     )
                 } else {
                     row.status.clone()
@@ -334,19 +321,7 @@ fn run_pair(
         consistent_mean: consistent.mean,
         consistent_p99: consistent.p99,
         polish_degrees: result.report.polish.as_ref().map(|p| p.degrees),
-        reregistration: result
-            .report
-            .reregistration
-            .iter()
-            .map(|r| {
-                let outcome = match (r.round_trips.1, r.kept) {
-                    (None, _) => RerunOutcome::UnderGate,
-                    (Some(_), false) => RerunOutcome::Refused,
-                    (Some(_), true) => RerunOutcome::Kept,
-                };
-                (r.degrees, outcome)
-            })
-            .collect(),
+        reregistration: result.report.reregistration.clone(),
         ..Row::default()
     })
 }
@@ -376,8 +351,8 @@ fn write_tables(dir: &Path, rows: &[Row]) -> Result<()> {
             r.consistent_mean,
             r.consistent_p99,
             r.polish_degrees.map(|d| format!("{d:.2}")).unwrap_or_default(),
-            r.reregistration.iter().map(|(d, _)| format!("{d:.2}")).collect::<Vec<_>>().join(";"),
-            r.reregistration.iter().map(|(_, o)| o.label()).collect::<Vec<_>>().join(";")
+            r.reregistration.iter().map(|x| format!("{:.2}", x.degrees)).collect::<Vec<_>>().join(";"),
+            r.reregistration.iter().map(rerun_label).collect::<Vec<_>>().join(";")
         );
     }
     std::fs::write(dir.join("results.csv"), csv)?;
