@@ -193,7 +193,8 @@ pub struct MatchOptions {
     /// with the kept rotation. When it is more than this many degrees away, the registration runs again
     /// from it through every level (with the same channels as the restart), its maps are refined in the
     /// same way, and the new maps are kept when their round trip ([`Bijectivity::round_trip_mean`]) is
-    /// shorter. The refined maps see much of the rotation a far-off registration absorbed (Sumner
+    /// shorter, or when the shapes' signals agree clearly better through them
+    /// ([`MatchOptions::reregister_curvature_rise`]). The refined maps see much of the rotation a far-off registration absorbed (Sumner
     /// lion-04 -> lion-06: 17 deg of its 27), and the flow does better from a nearer start. `None` = off.
     /// Default **5** (docs/registration.md section 24: over the full Sumner and TOSCA sets; the accurate
     /// pairs sit under it, cat-01 -> cat-05 at 1.9 deg, the built-in sample pair at 1.6).
@@ -203,6 +204,22 @@ pub struct MatchOptions {
     /// the gate away from the one they were registered from. Default 3 (section 24: Sumner cat-07 -> cat-05
     /// keeps two rounds, mean NGE 0.1196 -> 0.0685 -> 0.0179).
     pub reregister_rounds: usize,
+    /// Rise of the curvature agreement through the maps that keeps re-registered maps whose round trip is
+    /// not shorter (finite, >= 0; `None`: the round trip alone decides). The agreement is the correlation
+    /// of the smoothed signed mean curvature (the candidate selection's signal,
+    /// [`crate::operators::smoothed_mean_curvature`]) between each vertex and the vertex it maps to, the
+    /// mean of both directions; the rise is new minus old, in correlation units. Such maps are kept only
+    /// when the HKS agreement (the same correlation of each registration channel, averaged) falls by no
+    /// more than [`MatchOptions::reregister_hks_tolerance`]. The round trip refuses maps that mend a
+    /// far-off registration while their round trip grows (Sumner cat-05 -> cat-07: 0.0141 -> 0.0287, mean
+    /// NGE 0.0924 -> 0.0176); a wrong part placement lowers both agreements, or the HKS one alone when the
+    /// curvature rises (lion-03 -> lion-04: +0.17, HKS -0.16, p99 0.114 -> 0.493). Default **0.005**
+    /// (docs/registration.md section 25).
+    pub reregister_curvature_rise: Option<f64>,
+    /// Largest fall of the HKS agreement through the maps (correlation units, finite, >= 0) with which
+    /// [`MatchOptions::reregister_curvature_rise`] keeps re-registered maps. Default **0.02** (section 25:
+    /// the kept ones fell by at most 0.004, the wrong placements by 0.16 and more).
+    pub reregister_hks_tolerance: f64,
     /// Parameters of the ZoomOut refinement of the returned maps ([`crate::refine::ZoomOutOptions`]).
     /// [`prepare`] solves for `max(hks_eigenpairs, zoomout.k_end)` eigenpairs when the refinement is
     /// `zoomout` (at most 2000). Default [`ZoomOutOptions::default`]: 20 ... 200 eigenfunctions by 20,
@@ -274,6 +291,8 @@ impl Default for MatchOptions {
             refinement: Refinement::default(),
             reregister_gate: Some(5.0),
             reregister_rounds: 3,
+            reregister_curvature_rise: Some(0.005),
+            reregister_hks_tolerance: 0.02,
             zoomout: ZoomOutOptions::default(),
             selection_zoomout: selection_zoomout_default(),
         }
@@ -351,6 +370,12 @@ impl MatchOptions {
         }
         if !(1..=MAX_REREGISTER_ROUNDS).contains(&self.reregister_rounds) {
             return bad("reregister_rounds", format!("must be 1 ..= {MAX_REREGISTER_ROUNDS}, got {}", self.reregister_rounds));
+        }
+        if self.reregister_curvature_rise.is_some_and(|r| !(r.is_finite() && r >= 0.0)) {
+            return bad("reregister_curvature_rise", format!("must be finite and >= 0, got {:?}", self.reregister_curvature_rise));
+        }
+        if !(self.reregister_hks_tolerance.is_finite() && self.reregister_hks_tolerance >= 0.0) {
+            return bad("reregister_hks_tolerance", format!("must be finite and >= 0, got {}", self.reregister_hks_tolerance));
         }
         if self.polish_gate.is_some_and(|g| !(g.is_finite() && g >= 0.0)) {
             return bad("polish_gate", format!("must be finite and >= 0, got {:?}", self.polish_gate));
@@ -542,8 +567,41 @@ pub struct ReregistrationReport {
     /// Mean round trip of the first maps and, when the gate was passed, of the re-registered ones
     /// ([`Bijectivity::round_trip_mean`], units of sqrt(source area)).
     pub round_trips: (f64, Option<f64>),
+    /// Agreement of the shapes' signals through the first and the re-registered maps, when the gate was
+    /// passed ([`MatchOptions::reregister_curvature_rise`]).
+    pub agreements: Option<(MapAgreement, MapAgreement)>,
     /// Whether the re-registered maps were kept.
     pub kept: bool,
+}
+
+/// How well the shapes' signals agree through a pair of vertex maps: the correlation between each vertex's
+/// value and the value at the vertex it maps to ([`signal_correlation`]), the mean of the forward and the
+/// backward map. In `[-1, 1]`, `NaN` when a signal is constant.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub struct MapAgreement {
+    /// Of the smoothed signed mean curvature ([`crate::operators::smoothed_mean_curvature`] at
+    /// [`CURVATURE_SMOOTHING`]).
+    pub curvature: f64,
+    /// Of the HKS registration channels ([`PreparedShape::channels`]), averaged over the channels.
+    pub hks: f64,
+}
+
+impl MapAgreement {
+    /// The agreement of `curvatures` (source's, target's; #Vs and #Vt) and of both shapes' channels through
+    /// `forward` (#Vs target vertices) and `backward` (#Vt source vertices).
+    fn of(forward: &[usize], backward: &[usize], curvatures: (&[f64], &[f64]), src: &PreparedShape, tgt: &PreparedShape) -> Self {
+        let both = |s: &[f64], t: &[f64]| 0.5 * (signal_correlation(s, t, forward) + signal_correlation(t, s, backward));
+        let n = src.channels.len().min(tgt.channels.len());
+        let hks = src.channels.iter().zip(&tgt.channels).map(|(s, t)| both(s, t)).sum::<f64>() / n as f64;
+        MapAgreement { curvature: both(curvatures.0, curvatures.1), hks }
+    }
+
+    /// Whether maps with agreement `self` replace maps with `old` whose round trip is not longer than
+    /// theirs: the curvature agreement rose by more than `rise` and the HKS agreement fell by no more than
+    /// `hks_tolerance` (false when either is `NaN`).
+    fn clearly_better_than(&self, old: &MapAgreement, rise: f64, hks_tolerance: f64) -> bool {
+        self.curvature - old.curvature > rise && self.hks - old.hks >= -hks_tolerance
+    }
 }
 
 /// The result of [`run`]: dense maps both ways.
@@ -1267,7 +1325,7 @@ pub async fn match_prepared_async(
     let wants_distortion =
         matches!(options.selection, SelectionCriterion::DistortionExtremities | SelectionCriterion::ExtremitiesOrRefinedDistortion);
     let probe = if several && wants_distortion { Some(DistortionProbe::new(source, target)?) } else { None };
-    let curvatures = if several && options.selection == SelectionCriterion::RefinedCurvature {
+    let mut curvatures = if several && options.selection == SelectionCriterion::RefinedCurvature {
         Some(match curvatures.take() {
             Some(c) => c,
             None => curvatures_of()?,
@@ -1496,7 +1554,7 @@ pub async fn match_prepared_async(
             let implied = align::least_squares_rotation(&from, &onto);
             let degrees = align::rotation_angle_between(implied, rotation).to_degrees();
             let before = bijectivity(source, &maps.forward_vertices, &maps.backward_vertices, target.vertex_count()).round_trip_mean;
-            let mut report = ReregistrationReport { degrees, round_trips: (before, None), kept: false };
+            let mut report = ReregistrationReport { degrees, round_trips: (before, None), agreements: None, kept: false };
             if degrees > gate {
                 let hold = |_: &str, _: f64| progress.report(STAGE_REREGISTRATION, at(0.0)).is_ok();
                 progress.report(STAGE_REREGISTRATION, at(0.0))?;
@@ -1511,7 +1569,15 @@ pub async fn match_prepared_async(
                 let refined = refined_pair_maps(&nearest, &again, source, target, &bases, &options.zoomout, &Progress::new(&hold), STAGE_REREGISTRATION)?;
                 let after = bijectivity(source, &refined.forward_vertices, &refined.backward_vertices, target.vertex_count()).round_trip_mean;
                 report.round_trips.1 = Some(after);
-                if after < before {
+                let (hs, ht) = match &curvatures {
+                    Some(c) => c,
+                    None => curvatures.insert(curvatures_of()?),
+                };
+                let old = MapAgreement::of(&maps.forward_vertices, &maps.backward_vertices, (hs, ht), src, tgt);
+                let new = MapAgreement::of(&refined.forward_vertices, &refined.backward_vertices, (hs, ht), src, tgt);
+                report.agreements = Some((old, new));
+                let agrees = options.reregister_curvature_rise.is_some_and(|rise| new.clearly_better_than(&old, rise, options.reregister_hks_tolerance));
+                if after < before || agrees {
                     report.kept = true;
                     (maps, reg, rotation) = (refined, again, implied);
                 }
@@ -1806,6 +1872,25 @@ impl FlowEngine {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn map_agreement_keeps_only_a_clear_curvature_rise_without_an_hks_fall() {
+        let old = MapAgreement { curvature: 0.60, hks: 0.90 };
+        let with = |curvature, hks| MapAgreement { curvature, hks };
+        // a rise over the margin with the HKS level, risen or fallen within the tolerance
+        assert!(with(0.70, 0.90).clearly_better_than(&old, 0.005, 0.02));
+        assert!(with(0.70, 0.95).clearly_better_than(&old, 0.005, 0.02));
+        assert!(with(0.70, 0.885).clearly_better_than(&old, 0.005, 0.02));
+        // a rise within the margin, or with the HKS fallen further than the tolerance
+        assert!(!with(0.604, 0.95).clearly_better_than(&old, 0.005, 0.02));
+        assert!(!with(0.80, 0.85).clearly_better_than(&old, 0.005, 0.02));
+        // a fall
+        assert!(!with(0.50, 0.95).clearly_better_than(&old, 0.005, 0.02));
+        // NaN (a constant signal) never keeps
+        assert!(!with(f64::NAN, 0.95).clearly_better_than(&old, 0.005, 0.02));
+        assert!(!with(0.70, f64::NAN).clearly_better_than(&old, 0.005, 0.02));
+        assert!(!with(0.70, 0.90).clearly_better_than(&with(f64::NAN, 0.9), 0.005, 0.02));
+    }
 
     #[test]
     fn candidate_choice_rules() {

@@ -64,9 +64,10 @@ fn recovers_a_pose_deformation_across_remeshing() {
 }
 
 #[test]
-fn reregistration_keeps_the_maps_with_the_shorter_round_trip() {
-    // gate 0: the registration always runs again from the rotation the refined maps imply; the maps with
-    // the shorter mean round trip are returned, and the report says which. With three rounds a further one
+fn reregistration_keeps_the_maps_with_the_shorter_round_trip_or_the_clearer_agreement() {
+    // gate 0: the registration always runs again from the rotation the refined maps imply; the new maps
+    // are returned when their mean round trip is shorter or the curvature agrees clearly better through
+    // them (and the HKS not clearly worse), and the report says which. With three rounds a further one
     // runs only after a kept one, from the maps it kept. A gate no rotation can pass (180 deg) changes
     // nothing against the re-registration off. The built-in sample pair (identity ground truth): with these
     // options its first two rounds were kept and the third refused.
@@ -87,8 +88,17 @@ fn reregistration_keeps_the_maps_with_the_shorter_round_trip() {
     let (mean, _) = mean_nge(&b, &always, &truth);
     for (k, report) in rounds.iter().enumerate() {
         let (before, after) = (report.round_trips.0, report.round_trips.1.expect("re-registered at gate 0"));
-        println!("round {k}: {:.2} deg, round trip {before:.4} -> {after:.4}, kept {}", report.degrees, report.kept);
-        assert_eq!(report.kept, after < before);
+        let (old, new) = report.agreements.expect("agreements of a re-registered round");
+        println!(
+            "round {k}: {:.2} deg, round trip {before:.4} -> {after:.4}, curvature {:.4} -> {:.4}, hks {:.4} -> {:.4}, kept {}",
+            report.degrees, old.curvature, new.curvature, old.hks, new.hks, report.kept
+        );
+        for a in [old, new] {
+            assert!((-1.0..=1.0).contains(&a.curvature) && (-1.0..=1.0).contains(&a.hks), "agreement {a:?}");
+        }
+        let (rise, tolerance) = (small_options().reregister_curvature_rise.expect("on by default"), small_options().reregister_hks_tolerance);
+        let agrees = new.curvature - old.curvature > rise && new.hks - old.hks >= -tolerance;
+        assert_eq!(report.kept, after < before || agrees);
         if k + 1 < rounds.len() {
             assert!(report.kept, "round {k} was refused but round {} ran", k + 1);
             assert_eq!(rounds[k + 1].round_trips.0, after, "round {} did not start from round {k}'s maps", k + 1);
@@ -105,7 +115,7 @@ fn reregistration_keeps_the_maps_with_the_shorter_round_trip() {
     assert_eq!(closed.forward_vertices, off.forward_vertices);
     assert_eq!(closed.backward_vertices, off.backward_vertices);
     let [closed] = closed.report.reregistration.as_slice() else { panic!("one report under a closed gate: {:?}", closed.report.reregistration) };
-    assert!(closed.round_trips.1.is_none() && !closed.kept);
+    assert!(closed.round_trips.1.is_none() && closed.agreements.is_none() && !closed.kept);
     assert_eq!(closed.round_trips.0, off.report.bijectivity.round_trip_mean);
     assert!(off.report.reregistration.is_empty());
 }
@@ -227,6 +237,12 @@ fn bad_options_are_errors() {
     // on by default, and null turns it off (README, docs/registration.md section 24)
     assert_eq!(MatchOptions::default().reregister_gate, Some(5.0));
     assert_eq!(MatchOptions::from_json(r#"{"reregister_gate":null}"#).expect("null is off").reregister_gate, None);
+    // the agreement test of the re-registration (docs/registration.md section 25)
+    assert_eq!(MatchOptions::default().reregister_curvature_rise, Some(0.005));
+    assert_eq!(MatchOptions::from_json(r#"{"reregister_curvature_rise":null}"#).expect("null: the round trip alone").reregister_curvature_rise, None);
+    assert!(MatchOptions::from_json(r#"{"reregister_curvature_rise":-0.1}"#).is_err());
+    assert!(MatchOptions::from_json(r#"{"reregister_curvature_rise":0.01,"reregister_hks_tolerance":0}"#).is_ok());
+    assert!(MatchOptions::from_json(r#"{"reregister_hks_tolerance":-0.01}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"zoomout":{"reanchor_extrapolation":-0.5}}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"polish_turns":[10,0]}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"polish_gate":0.5,"polish_turns":[15]}"#).is_ok());
