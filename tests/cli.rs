@@ -265,5 +265,7 @@ fn bench_names_missing_data_and_bad_arguments() {
     std::fs::create_dir_all(dir.join("sumner")).unwrap();
     let line = one_line_failure(&bench(&["--set", "sumner", "--filter", "cat-01"]), "bench with no pair", true);
     assert!(line.contains("no pair") && line.contains("cat-01"), "{line}");
+    let line = one_line_failure(&bench(&["--set", "sumner", "--filter", "cat-01:cat-05,lion-04:lion-01"]), "bench with no pair of a list", true);
+    assert!(line.contains("no pair") && line.contains("lion-04:lion-01"), "{line}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

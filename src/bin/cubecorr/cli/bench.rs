@@ -37,7 +37,8 @@ pub struct Args {
     /// Grids: cube, equirect or both.
     #[arg(long, default_value = "both")]
     grid: String,
-    /// Only pairs whose names contain this (e.g. `cat-01`).
+    /// Only pairs whose names (`SOURCE:TARGET`) contain this, or one of several separated by commas (e.g.
+    /// `cat-01` or `cat-05:cat-07,lion-04:lion-01`).
     #[arg(long)]
     filter: Option<String>,
     /// Output directory for results.csv and results.md.
@@ -135,7 +136,10 @@ fn pairs(args: &Args) -> Result<Vec<Pair>> {
 
 fn keep(args: &Args, p: &Pair) -> bool {
     match &args.filter {
-        Some(f) => format!("{}:{}", name_of(&p.source), name_of(&p.target)).contains(f.as_str()),
+        Some(f) => {
+            let name = format!("{}:{}", name_of(&p.source), name_of(&p.target));
+            f.split(',').any(|part| !part.is_empty() && name.contains(part))
+        }
         None => true,
     }
 }
@@ -173,13 +177,22 @@ struct Row {
 }
 
 /// What a re-registration round did: `under_gate` (no second registration), `refused` (re-registered, the
-/// first maps kept for their shorter round trip) or `kept` (the new maps kept).
+/// first maps kept), `kept` (the new maps kept for their shorter round trip) or `kept_agreement` (kept for
+/// the signals' agreement through them, `MatchOptions::reregister_curvature_rise`, with a round trip not
+/// shorter).
 fn rerun_label(r: &ReregistrationReport) -> &'static str {
-    match (r.round_trips.1, r.kept) {
-        (None, _) => "under_gate",
-        (Some(_), false) => "refused",
-        (Some(_), true) => "kept",
+    match (r.round_trips, r.kept) {
+        ((_, None), _) => "under_gate",
+        (_, false) => "refused",
+        ((before, Some(after)), true) if after < before => "kept",
+        (_, true) => "kept_agreement",
     }
+}
+
+/// The curvature agreement through the first and the re-registered maps of a round
+/// (`ReregistrationReport::agreements`), `before>after`; empty under the gate.
+fn agreement_change(r: &ReregistrationReport) -> String {
+    r.agreements.map(|(old, new)| format!("{:.4}>{:.4}", old.curvature, new.curvature)).unwrap_or_default()
 }
 
 pub fn run(args: Args) -> Result<i32> {
@@ -327,11 +340,11 @@ fn run_pair(
 }
 
 fn write_tables(dir: &Path, rows: &[Row]) -> Result<()> {
-    let mut csv = String::from("category,source,target,grid,status,mean,median,p95,p99,border_mean,border_count,cqc_05,seconds,eval_seconds,candidates,gt_inconsistent,consistent_mean,consistent_p99,polish_degrees,reregister_degrees,reregistration\n");
+    let mut csv = String::from("category,source,target,grid,status,mean,median,p95,p99,border_mean,border_count,cqc_05,seconds,eval_seconds,candidates,gt_inconsistent,consistent_mean,consistent_p99,polish_degrees,reregister_degrees,reregistration,reregister_curvature\n");
     for r in rows {
         let _ = writeln!(
             csv,
-            "{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.4},{:.3},{:.3},{},{},{:.6},{:.6},{},{},{}",
+            "{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.4},{:.3},{:.3},{},{},{:.6},{:.6},{},{},{},{}",
             r.category,
             r.source,
             r.target,
@@ -352,7 +365,8 @@ fn write_tables(dir: &Path, rows: &[Row]) -> Result<()> {
             r.consistent_p99,
             r.polish_degrees.map(|d| format!("{d:.2}")).unwrap_or_default(),
             r.reregistration.iter().map(|x| format!("{:.2}", x.degrees)).collect::<Vec<_>>().join(";"),
-            r.reregistration.iter().map(rerun_label).collect::<Vec<_>>().join(";")
+            r.reregistration.iter().map(rerun_label).collect::<Vec<_>>().join(";"),
+            r.reregistration.iter().map(agreement_change).collect::<Vec<_>>().join(";")
         );
     }
     std::fs::write(dir.join("results.csv"), csv)?;
