@@ -220,6 +220,14 @@ pub struct MatchOptions {
     /// [`MatchOptions::reregister_curvature_rise`] keeps re-registered maps. Default **0.02** (section 25:
     /// the kept ones fell by at most 0.004, the wrong placements by 0.16 and more).
     pub reregister_hks_tolerance: f64,
+    /// Where each re-registration round starts, as fractions of the way from the kept rotation to the
+    /// rotation the refined maps imply (each in `(0, 1]`, distinct, 1 ..= [`MAX_REREGISTER_STEPS`] of
+    /// them; 1 = the implied rotation, 0.5 = halfway on the great arc between the two, slerp). Each is
+    /// registered and refined; of those that pass the keep test of
+    /// [`MatchOptions::reregister_gate`] against the round's first maps, the one with the highest
+    /// curvature agreement ([`MapAgreement::curvature`]) is kept, the earlier one on a tie. Every start
+    /// costs one registration per round over the gate. Default `[1.0]`.
+    pub reregister_steps: Vec<f64>,
     /// Parameters of the ZoomOut refinement of the returned maps ([`crate::refine::ZoomOutOptions`]).
     /// [`prepare`] solves for `max(hks_eigenpairs, zoomout.k_end)` eigenpairs when the refinement is
     /// `zoomout` (at most 2000). Default [`ZoomOutOptions::default`]: 20 ... 200 eigenfunctions by 20,
@@ -293,6 +301,7 @@ impl Default for MatchOptions {
             reregister_rounds: 3,
             reregister_curvature_rise: Some(0.005),
             reregister_hks_tolerance: 0.02,
+            reregister_steps: vec![1.0],
             zoomout: ZoomOutOptions::default(),
             selection_zoomout: selection_zoomout_default(),
         }
@@ -376,6 +385,16 @@ impl MatchOptions {
         }
         if !(self.reregister_hks_tolerance.is_finite() && self.reregister_hks_tolerance >= 0.0) {
             return bad("reregister_hks_tolerance", format!("must be finite and >= 0, got {}", self.reregister_hks_tolerance));
+        }
+        let steps = &self.reregister_steps;
+        if !(1..=MAX_REREGISTER_STEPS).contains(&steps.len()) {
+            return bad("reregister_steps", format!("must hold 1 ..= {MAX_REREGISTER_STEPS} fractions, got {}", steps.len()));
+        }
+        if let Some(s) = steps.iter().find(|&&s| !(s > 0.0 && s <= 1.0)) {
+            return bad("reregister_steps", format!("every fraction must be in (0, 1], got {s}"));
+        }
+        if steps.iter().enumerate().any(|(i, s)| steps[..i].contains(s)) {
+            return bad("reregister_steps", format!("fractions must be distinct, got {steps:?}"));
         }
         if self.polish_gate.is_some_and(|g| !(g.is_finite() && g >= 0.0)) {
             return bad("polish_gate", format!("must be finite and >= 0, got {:?}", self.polish_gate));
@@ -565,12 +584,38 @@ pub struct ReregistrationReport {
     /// Angle between the rotation that best explains the refined maps and the kept rotation, degrees.
     pub degrees: f64,
     /// Mean round trip of the first maps and, when the gate was passed, of the re-registered ones
-    /// ([`Bijectivity::round_trip_mean`], units of sqrt(source area)).
+    /// ([`Bijectivity::round_trip_mean`], units of sqrt(source area)): those of the kept start, or of the
+    /// first start when none was kept.
     pub round_trips: (f64, Option<f64>),
     /// Agreement of the shapes' signals through the first and the re-registered maps, when the gate was
-    /// passed ([`MatchOptions::reregister_curvature_rise`]).
+    /// passed ([`MatchOptions::reregister_curvature_rise`]): of the same start as `round_trips`.
     pub agreements: Option<(MapAgreement, MapAgreement)>,
     /// Whether the re-registered maps were kept.
+    pub kept: bool,
+    /// Every start of the round, in the order of [`MatchOptions::reregister_steps`] (empty under the gate).
+    pub trials: Vec<ReregistrationTrial>,
+}
+
+impl ReregistrationReport {
+    /// The start `round_trips` and `agreements` describe: the kept one, or the first when none was kept
+    /// (`None` under the gate).
+    pub fn reported_trial(&self) -> Option<&ReregistrationTrial> {
+        self.trials.iter().find(|t| t.kept).or(self.trials.first())
+    }
+}
+
+/// One start of a re-registration round ([`MatchOptions::reregister_steps`]).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub struct ReregistrationTrial {
+    /// Fraction of the way from the kept rotation to the implied one that the registration started from.
+    pub step: f64,
+    /// Mean round trip of its refined maps ([`Bijectivity::round_trip_mean`], units of sqrt(source area)).
+    pub round_trip: f64,
+    /// Agreement of the shapes' signals through its refined maps.
+    pub agreement: MapAgreement,
+    /// Whether it passed the keep test against the round's first maps ([`MatchOptions::reregister_gate`]).
+    pub passes: bool,
+    /// Whether its maps were kept: it passed, with the highest curvature agreement of those that did.
     pub kept: bool,
 }
 
@@ -772,9 +817,19 @@ pub const STAGE_REREGISTRATION: &str = "re-registration";
 /// Most re-registrations one match may run ([`MatchOptions::reregister_rounds`]).
 pub const MAX_REREGISTER_ROUNDS: usize = 5;
 
+/// Most starts of one re-registration round ([`MatchOptions::reregister_steps`]).
+pub const MAX_REREGISTER_STEPS: usize = 4;
+
 /// A progress callback mapping a sub-task's fraction `f` to `offset + width * f` of `progress`.
 fn progress_scaled<'p>(progress: &'p Progress<'p>, offset: f64, width: f64) -> impl Fn(&str, f64) -> bool + 'p {
     move |stage: &str, f: f64| progress.report(stage, offset + width * f).is_ok()
+}
+
+/// The rotation a fraction `t` of the way from `a` to `b` on the shortest great arc between them (slerp
+/// of unit quaternions; `t = 0` gives `a`, `t = 1` gives `b`).
+fn slerp_rotation(a: Mat3, b: Mat3, t: f64) -> Mat3 {
+    let (qa, qb) = (glam::DQuat::from_mat3(&a).normalize(), glam::DQuat::from_mat3(&b).normalize());
+    Mat3::from_quat(qa.slerp(qb, t).normalize())
 }
 
 fn rotate(positions: &[Vec3], r: Mat3) -> Vec<Vec3> {
@@ -1554,34 +1609,48 @@ pub async fn match_prepared_async(
             let implied = align::least_squares_rotation(&from, &onto);
             let degrees = align::rotation_angle_between(implied, rotation).to_degrees();
             let before = bijectivity(source, &maps.forward_vertices, &maps.backward_vertices, target.vertex_count()).round_trip_mean;
-            let mut report = ReregistrationReport { degrees, round_trips: (before, None), agreements: None, kept: false };
+            let mut report = ReregistrationReport { degrees, round_trips: (before, None), agreements: None, kept: false, trials: Vec::new() };
             if degrees > gate {
-                let hold = |_: &str, _: f64| progress.report(STAGE_REREGISTRATION, at(0.0)).is_ok();
                 progress.report(STAGE_REREGISTRATION, at(0.0))?;
-                let start = rotate(&src.sphere, implied);
-                let mut again = optical_flow::Registrar::new(&start, &source.faces, src_restart, &tgt.sphere, &target.faces, tgt_restart, &restart_opts)?;
-                while !again.is_done() {
-                    run_level(&mut again, engine, &Progress::new(&hold)).await?;
-                }
-                let again = again.finish();
-                let hold = |_: &str, _: f64| progress.report(STAGE_REREGISTRATION, at(0.5)).is_ok();
-                let nearest = nearest_pair_maps(&again, source, target, &Progress::new(&hold))?;
-                let refined = refined_pair_maps(&nearest, &again, source, target, &bases, &options.zoomout, &Progress::new(&hold), STAGE_REREGISTRATION)?;
-                let after = bijectivity(source, &refined.forward_vertices, &refined.backward_vertices, target.vertex_count()).round_trip_mean;
-                report.round_trips.1 = Some(after);
                 let (hs, ht) = match &curvatures {
                     Some(c) => c,
                     None => curvatures.insert(curvatures_of()?),
                 };
                 let old = MapAgreement::of(&maps.forward_vertices, &maps.backward_vertices, (hs, ht), src, tgt);
-                let new = MapAgreement::of(&refined.forward_vertices, &refined.backward_vertices, (hs, ht), src, tgt);
-                report.agreements = Some((old, new));
-                let agrees = options.reregister_curvature_rise.is_some_and(|rise| new.clearly_better_than(&old, rise, options.reregister_hks_tolerance));
-                if after < before || agrees {
-                    report.kept = true;
-                    (maps, reg, rotation) = (refined, again, implied);
+                let steps = &options.reregister_steps;
+                // the start passing the test with the highest curvature agreement so far: (trial, maps, registration, rotation)
+                let mut best: Option<(usize, PairMaps, optical_flow::Registration, Mat3)> = None;
+                for (k, &step) in steps.iter().enumerate() {
+                    let share = |f: f64| at((k as f64 + f) / steps.len() as f64);
+                    let hold = |_: &str, _: f64| progress.report(STAGE_REREGISTRATION, share(0.0)).is_ok();
+                    let from = if step == 1.0 { implied } else { slerp_rotation(rotation, implied, step) };
+                    let start = rotate(&src.sphere, from);
+                    let mut again = optical_flow::Registrar::new(&start, &source.faces, src_restart, &tgt.sphere, &target.faces, tgt_restart, &restart_opts)?;
+                    while !again.is_done() {
+                        run_level(&mut again, engine, &Progress::new(&hold)).await?;
+                    }
+                    let again = again.finish();
+                    let hold = |_: &str, _: f64| progress.report(STAGE_REREGISTRATION, share(0.5)).is_ok();
+                    let nearest = nearest_pair_maps(&again, source, target, &Progress::new(&hold))?;
+                    let refined = refined_pair_maps(&nearest, &again, source, target, &bases, &options.zoomout, &Progress::new(&hold), STAGE_REREGISTRATION)?;
+                    let after = bijectivity(source, &refined.forward_vertices, &refined.backward_vertices, target.vertex_count()).round_trip_mean;
+                    let new = MapAgreement::of(&refined.forward_vertices, &refined.backward_vertices, (hs, ht), src, tgt);
+                    let agrees = options.reregister_curvature_rise.is_some_and(|rise| new.clearly_better_than(&old, rise, options.reregister_hks_tolerance));
+                    let passes = after < before || agrees;
+                    report.trials.push(ReregistrationTrial { step, round_trip: after, agreement: new, passes, kept: false });
+                    if passes && best.as_ref().is_none_or(|b| new.curvature > report.trials[b.0].agreement.curvature) {
+                        best = Some((k, refined, again, from));
+                    }
+                    progress.report(STAGE_REREGISTRATION, share(1.0))?;
                 }
-                progress.report(STAGE_REREGISTRATION, at(1.0))?;
+                if let Some((k, refined, again, from)) = best {
+                    report.trials[k].kept = true;
+                    report.kept = true;
+                    (maps, reg, rotation) = (refined, again, from);
+                }
+                let shown = *report.reported_trial().expect("one trial per step");
+                report.round_trips.1 = Some(shown.round_trip);
+                report.agreements = Some((old, shown.agreement));
             }
             let go_on = report.kept;
             reregistration.push(report);

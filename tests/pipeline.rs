@@ -65,12 +65,13 @@ fn recovers_a_pose_deformation_across_remeshing() {
 
 #[test]
 fn reregistration_keeps_the_maps_with_the_shorter_round_trip_or_the_clearer_agreement() {
-    // gate 0: the registration always runs again from the rotation the refined maps imply; the new maps
-    // are returned when their mean round trip is shorter or the curvature agrees clearly better through
-    // them (and the HKS not clearly worse), and the report says which. With three rounds a further one
-    // runs only after a kept one, from the maps it kept. A gate no rotation can pass (180 deg) changes
-    // nothing against the re-registration off. The built-in sample pair (identity ground truth): with these
-    // options its first two rounds were kept and the third refused.
+    // gate 0: the registration always runs again, from the rotation the refined maps imply and from
+    // halfway to it; a start's maps pass when their mean round trip is shorter or the curvature agrees
+    // clearly better through them (and the HKS not clearly worse), the passing start with the highest
+    // curvature agreement is returned, and the report says which. With three rounds a further one runs only
+    // after a kept one, from the maps it kept. A gate no rotation can pass (180 deg) changes nothing against
+    // the re-registration off. The built-in sample pair (identity ground truth): with these options its
+    // first two rounds kept the full step (both starts passed in the first) and the third was refused.
     let (a, b) = (sample("creature-walk").expect("sample"), sample("creature-sit").expect("sample"));
     let truth = GroundTruth::Identity;
     let fractions = std::cell::RefCell::new(Vec::new());
@@ -80,7 +81,8 @@ fn reregistration_keeps_the_maps_with_the_shorter_round_trip_or_the_clearer_agre
         }
         true
     };
-    let always = run(&a, &b, &MatchOptions { reregister_gate: Some(0.0), reregister_rounds: 3, ..small_options() }, &Progress::new(&record)).expect("run");
+    let steps = vec![1.0, 0.5];
+    let always = run(&a, &b, &MatchOptions { reregister_gate: Some(0.0), reregister_rounds: 3, reregister_steps: steps.clone(), ..small_options() }, &Progress::new(&record)).expect("run");
     let fractions = fractions.into_inner();
     assert!(fractions.windows(2).all(|w| w[0] <= w[1]) && fractions.last() == Some(&1.0), "re-registration progress {fractions:?}");
     let rounds = &always.report.reregistration;
@@ -97,8 +99,23 @@ fn reregistration_keeps_the_maps_with_the_shorter_round_trip_or_the_clearer_agre
             assert!((-1.0..=1.0).contains(&a.curvature) && (-1.0..=1.0).contains(&a.hks), "agreement {a:?}");
         }
         let (rise, tolerance) = (small_options().reregister_curvature_rise.expect("on by default"), small_options().reregister_hks_tolerance);
-        let agrees = new.curvature - old.curvature > rise && new.hks - old.hks >= -tolerance;
-        assert_eq!(report.kept, after < before || agrees);
+        // every start was tried, in order; each one's test against the round's first maps is the rule's
+        assert_eq!(report.trials.iter().map(|t| t.step).collect::<Vec<_>>(), steps, "round {k}");
+        for t in &report.trials {
+            let agrees = t.agreement.curvature - old.curvature > rise && t.agreement.hks - old.hks >= -tolerance;
+            println!("  start {}: round trip {:.4}, curvature {:.4}, hks {:.4}, passes {}, kept {}", t.step, t.round_trip, t.agreement.curvature, t.agreement.hks, t.passes, t.kept);
+            assert_eq!(t.passes, t.round_trip < before || agrees, "round {k}, start {}", t.step);
+        }
+        // the kept start is the passing one with the highest curvature agreement, and none is kept when none passes
+        let passing: Vec<_> = report.trials.iter().filter(|t| t.passes).collect();
+        let kept: Vec<_> = report.trials.iter().filter(|t| t.kept).collect();
+        assert_eq!(report.kept, !passing.is_empty(), "round {k}");
+        assert_eq!(kept.len(), usize::from(report.kept), "round {k}");
+        if let [kept] = kept.as_slice() {
+            assert!(kept.passes && passing.iter().all(|t| t.agreement.curvature <= kept.agreement.curvature), "round {k}");
+        }
+        let shown = report.reported_trial().expect("a trial per start");
+        assert_eq!((shown.round_trip, shown.agreement), (after, new), "round {k}: the report shows another start");
         if k + 1 < rounds.len() {
             assert!(report.kept, "round {k} was refused but round {} ran", k + 1);
             assert_eq!(rounds[k + 1].round_trips.0, after, "round {} did not start from round {k}'s maps", k + 1);
@@ -115,7 +132,7 @@ fn reregistration_keeps_the_maps_with_the_shorter_round_trip_or_the_clearer_agre
     assert_eq!(closed.forward_vertices, off.forward_vertices);
     assert_eq!(closed.backward_vertices, off.backward_vertices);
     let [closed] = closed.report.reregistration.as_slice() else { panic!("one report under a closed gate: {:?}", closed.report.reregistration) };
-    assert!(closed.round_trips.1.is_none() && closed.agreements.is_none() && !closed.kept);
+    assert!(closed.round_trips.1.is_none() && closed.agreements.is_none() && !closed.kept && closed.trials.is_empty());
     assert_eq!(closed.round_trips.0, off.report.bijectivity.round_trip_mean);
     assert!(off.report.reregistration.is_empty());
 }
@@ -243,6 +260,11 @@ fn bad_options_are_errors() {
     assert!(MatchOptions::from_json(r#"{"reregister_curvature_rise":-0.1}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"reregister_curvature_rise":0.01,"reregister_hks_tolerance":0}"#).is_ok());
     assert!(MatchOptions::from_json(r#"{"reregister_hks_tolerance":-0.01}"#).is_err());
+    // the starts of a round: fractions in (0, 1], distinct, 1 to 4 of them
+    assert!(MatchOptions::from_json(r#"{"reregister_steps":[1.0,0.5]}"#).is_ok());
+    for bad in ["[]", "[0]", "[1.5]", "[-0.5]", "[1,0.5,1]", "[1,0.75,0.5,0.25,0.125]"] {
+        assert!(MatchOptions::from_json(&format!(r#"{{"reregister_steps":{bad}}}"#)).is_err(), "{bad}");
+    }
     assert!(MatchOptions::from_json(r#"{"zoomout":{"reanchor_extrapolation":-0.5}}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"polish_turns":[10,0]}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"polish_gate":0.5,"polish_turns":[15]}"#).is_ok());

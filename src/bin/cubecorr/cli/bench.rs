@@ -179,13 +179,18 @@ struct Row {
 /// What a re-registration round did: `under_gate` (no second registration), `refused` (re-registered, the
 /// first maps kept), `kept` (the new maps kept for their shorter round trip) or `kept_agreement` (kept for
 /// the signals' agreement through them, `MatchOptions::reregister_curvature_rise`, with a round trip not
-/// shorter).
-fn rerun_label(r: &ReregistrationReport) -> &'static str {
-    match (r.round_trips, r.kept) {
+/// shorter); a kept start other than the full step (`MatchOptions::reregister_steps`) is appended as
+/// `@fraction`, e.g. `kept@0.5`.
+fn rerun_label(r: &ReregistrationReport) -> String {
+    let label = match (r.round_trips, r.kept) {
         ((_, None), _) => "under_gate",
         (_, false) => "refused",
         ((before, Some(after)), true) if after < before => "kept",
         (_, true) => "kept_agreement",
+    };
+    match r.trials.iter().find(|t| t.kept) {
+        Some(t) if t.step != 1.0 => format!("{label}@{}", t.step),
+        _ => label.to_string(),
     }
 }
 
