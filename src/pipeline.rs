@@ -226,7 +226,9 @@ pub struct MatchOptions {
     /// registered and refined; of those that pass the keep test of
     /// [`MatchOptions::reregister_gate`] against the round's first maps, the one with the highest
     /// curvature agreement ([`MapAgreement::curvature`]) is kept, the earlier one on a tie. Every start
-    /// costs one registration per round over the gate. Default `[1.0]`.
+    /// costs one registration per round over the gate. Default **`[1.0, 0.5]`** (docs/registration.md
+    /// section 26: over the 60 Sumner pairs over the gate, 6 better by more than 0.001 and 1 worse, cat-06 ->
+    /// cat-04 0.0357 -> 0.0193, p99 0.158 -> 0.080; neither start alone is right everywhere).
     pub reregister_steps: Vec<f64>,
     /// Parameters of the ZoomOut refinement of the returned maps ([`crate::refine::ZoomOutOptions`]).
     /// [`prepare`] solves for `max(hks_eigenpairs, zoomout.k_end)` eigenpairs when the refinement is
@@ -301,7 +303,7 @@ impl Default for MatchOptions {
             reregister_rounds: 3,
             reregister_curvature_rise: Some(0.005),
             reregister_hks_tolerance: 0.02,
-            reregister_steps: vec![1.0],
+            reregister_steps: vec![1.0, 0.5],
             zoomout: ZoomOutOptions::default(),
             selection_zoomout: selection_zoomout_default(),
         }

@@ -260,7 +260,9 @@ fn bad_options_are_errors() {
     assert!(MatchOptions::from_json(r#"{"reregister_curvature_rise":-0.1}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"reregister_curvature_rise":0.01,"reregister_hks_tolerance":0}"#).is_ok());
     assert!(MatchOptions::from_json(r#"{"reregister_hks_tolerance":-0.01}"#).is_err());
-    // the starts of a round: fractions in (0, 1], distinct, 1 to 4 of them
+    // the starts of a round: fractions in (0, 1], distinct, 1 to 4 of them; the full and the half step by
+    // default (docs/registration.md section 26)
+    assert_eq!(MatchOptions::default().reregister_steps, vec![1.0, 0.5]);
     assert!(MatchOptions::from_json(r#"{"reregister_steps":[1.0,0.5]}"#).is_ok());
     for bad in ["[]", "[0]", "[1.5]", "[-0.5]", "[1,0.5,1]", "[1,0.75,0.5,0.25,0.125]"] {
         assert!(MatchOptions::from_json(&format!(r#"{{"reregister_steps":{bad}}}"#)).is_err(), "{bad}");

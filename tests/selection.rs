@@ -34,8 +34,16 @@ fn load(name: &str) -> Option<TriMesh> {
 }
 
 /// Matches `a -> b` with the defaults; returns the report and the mean NGE (`None` without the data).
+/// The defaults with the re-registration from the refined maps off. It runs after the candidate
+/// selection and never changes the kept candidate; these tests are of the selection, their NGE bounds were
+/// measured before the re-registration existed (docs/registration.md sections 14-16), and without it the
+/// TOSCA pairs over its gate cost one to six registrations less each.
+fn selection_options() -> MatchOptions {
+    MatchOptions { reregister_gate: None, ..MatchOptions::default() }
+}
+
 fn match_pair(a: &str, b: &str) -> Option<(cubecorr::pipeline::MatchReport, f64)> {
-    match_pair_with(a, b, &MatchOptions::default())
+    match_pair_with(a, b, &selection_options())
 }
 
 /// [`match_pair`] with other options.
@@ -84,7 +92,7 @@ fn smallest_mismatch_and_distortion(rep: &cubecorr::pipeline::MatchReport) -> (u
 
 /// The rule of docs/registration.md sections 11 and 12 (the default before section 14).
 fn extremities_or_refined_distortion() -> MatchOptions {
-    MatchOptions { selection: SelectionCriterion::ExtremitiesOrRefinedDistortion, ..MatchOptions::default() }
+    MatchOptions { selection: SelectionCriterion::ExtremitiesOrRefinedDistortion, ..selection_options() }
 }
 
 #[test]
@@ -169,7 +177,7 @@ fn victoria1_to_victoria7_is_mended_by_half_turn_candidates() {
     assert!(rep.candidates[rep.chosen].half_turn, "the kept candidate is not a half turn");
     assert!(mean < 0.1, "victoria1 -> victoria7: mean NGE {mean}");
     // without half turns the single candidate is the wrong match
-    let off = MatchOptions { half_turns: false, ..MatchOptions::default() };
+    let off = MatchOptions { half_turns: false, ..selection_options() };
     let Some((rep_off, mean_off)) = match_pair_with("victoria1", "victoria7", &off) else { return };
     assert_eq!(rep_off.candidates.len(), 1);
     assert!(mean_off > 0.3, "victoria1 -> victoria7 no longer needs the half turns: mean NGE {mean_off}");
@@ -187,7 +195,7 @@ fn the_gate_drops_half_turns_far_below_the_best() {
     assert!(rep.candidates[0].rigid_curvature_correlation > 0.3, "{}", rep.candidates[0].rigid_curvature_correlation);
     assert!(mean < 0.05, "cat0 -> cat1: mean NGE {mean}");
     // a margin of 2 keeps every half turn (correlations lie in [-1, 1])
-    let all = MatchOptions { half_turn_margin: 2.0, ..MatchOptions::default() };
+    let all = MatchOptions { half_turn_margin: 2.0, ..selection_options() };
     let Some((rep_all, _)) = match_pair_with("cat0", "cat1", &all) else { return };
     assert_eq!((rep_all.candidates.len(), rep_all.half_turns_dropped), (4, 0));
 }
