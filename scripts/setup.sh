@@ -34,8 +34,10 @@ fi
 want=$(awk '/^name = "wasm-bindgen"$/{getline; gsub(/version = |"/,""); print; exit}' Cargo.lock)
 have=$(wasm-bindgen --version 2>/dev/null | awk '{print $2}' || true)
 if [ -n "$want" ] && [ "$want" != "$have" ]; then
-  log "installing wasm-bindgen-cli $want (found '${have:-none}'; takes 5-8 minutes)"
-  cargo install wasm-bindgen-cli --version "$want"
+  # without the default TLS feature (rustls, ring, webpki: 24 of its 210 crates): the test runner talks to
+  # a local chromedriver over plain http and nothing here downloads
+  log "installing wasm-bindgen-cli $want (found '${have:-none}'; takes 5-10 minutes)"
+  cargo install wasm-bindgen-cli --version "$want" --no-default-features
 fi
 
 if [ -f package-lock.json ]; then
