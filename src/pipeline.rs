@@ -1625,8 +1625,8 @@ pub async fn match_prepared_async(
                 for (k, &step) in steps.iter().enumerate() {
                     let share = |f: f64| at((k as f64 + f) / steps.len() as f64);
                     let hold = |_: &str, _: f64| progress.report(STAGE_REREGISTRATION, share(0.0)).is_ok();
-                    let from = if step == 1.0 { implied } else { slerp_rotation(rotation, implied, step) };
-                    let start = rotate(&src.sphere, from);
+                    let start_rotation = if step == 1.0 { implied } else { slerp_rotation(rotation, implied, step) };
+                    let start = rotate(&src.sphere, start_rotation);
                     let mut again = optical_flow::Registrar::new(&start, &source.faces, src_restart, &tgt.sphere, &target.faces, tgt_restart, &restart_opts)?;
                     while !again.is_done() {
                         run_level(&mut again, engine, &Progress::new(&hold)).await?;
@@ -1641,14 +1641,14 @@ pub async fn match_prepared_async(
                     let passes = after < before || agrees;
                     report.trials.push(ReregistrationTrial { step, round_trip: after, agreement: new, passes, kept: false });
                     if passes && best.as_ref().is_none_or(|b| new.curvature > report.trials[b.0].agreement.curvature) {
-                        best = Some((k, refined, again, from));
+                        best = Some((k, refined, again, start_rotation));
                     }
                     progress.report(STAGE_REREGISTRATION, share(1.0))?;
                 }
-                if let Some((k, refined, again, from)) = best {
+                if let Some((k, refined, again, start_rotation)) = best {
                     report.trials[k].kept = true;
                     report.kept = true;
-                    (maps, reg, rotation) = (refined, again, from);
+                    (maps, reg, rotation) = (refined, again, start_rotation);
                 }
                 let shown = *report.reported_trial().expect("one trial per step");
                 report.round_trips.1 = Some(shown.round_trip);

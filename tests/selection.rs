@@ -33,7 +33,6 @@ fn load(name: &str) -> Option<TriMesh> {
     Some(read_mesh_file(&p, &ReadOptions::default()).expect("read").mesh)
 }
 
-/// Matches `a -> b` with the defaults; returns the report and the mean NGE (`None` without the data).
 /// The defaults with the re-registration from the refined maps off. It runs after the candidate
 /// selection and never changes the kept candidate; these tests are of the selection, their NGE bounds were
 /// measured before the re-registration existed (docs/registration.md sections 14-16), and without it the
@@ -42,6 +41,8 @@ fn selection_options() -> MatchOptions {
     MatchOptions { reregister_gate: None, ..MatchOptions::default() }
 }
 
+/// Matches `a -> b` with [`selection_options`]; returns the report and the mean NGE (`None` without the
+/// data).
 fn match_pair(a: &str, b: &str) -> Option<(cubecorr::pipeline::MatchReport, f64)> {
     match_pair_with(a, b, &selection_options())
 }
