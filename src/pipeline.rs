@@ -193,7 +193,8 @@ pub struct MatchOptions {
     /// with the kept rotation. When it is more than this many degrees away, the registration runs again
     /// from it through every level (with the same channels as the restart), its maps are refined in the
     /// same way, and the new maps are kept when their round trip ([`Bijectivity::round_trip_mean`]) is
-    /// shorter, or when the shapes' signals agree clearly better through them
+    /// shorter without their HKS agreement falling by more than
+    /// [`MatchOptions::reregister_round_trip_hks_tolerance`], or when the shapes' signals agree clearly better through them
     /// ([`MatchOptions::reregister_curvature_rise`]). The refined maps see much of the rotation a far-off registration absorbed (Sumner
     /// lion-04 -> lion-06: 17 deg of its 27), and the flow does better from a nearer start. `None` = off.
     /// Default **5** (docs/registration.md section 24: over the full Sumner and TOSCA sets; the accurate
@@ -220,6 +221,14 @@ pub struct MatchOptions {
     /// [`MatchOptions::reregister_curvature_rise`] keeps re-registered maps. Default **0.02** (section 25:
     /// the kept ones fell by at most 0.004, the wrong placements by 0.16 and more).
     pub reregister_hks_tolerance: f64,
+    /// Largest fall of the HKS agreement through the maps (correlation units, finite, >= 0) with which a
+    /// shorter round trip keeps re-registered maps (`None`: a shorter round trip keeps them whatever their
+    /// HKS agreement, the nineteenth session's rule). A start from halfway can end with a round trip a
+    /// little shorter and a part sent to the wrong place: Sumner lion-07 -> lion-06, round trip 0.0127 ->
+    /// 0.0123, HKS agreement 0.960 -> 0.831, curvature agreement 0.581 -> 0.532, mean NGE 0.0360 -> 0.0391
+    /// and p99 0.119 -> 0.261. Default **0.02**, the same bound as
+    /// [`MatchOptions::reregister_hks_tolerance`] (docs/registration.md section 27).
+    pub reregister_round_trip_hks_tolerance: Option<f64>,
     /// Where each re-registration round starts, as fractions of the way from the kept rotation to the
     /// rotation the refined maps imply (each in `(0, 1]`, distinct, 1 ..= [`MAX_REREGISTER_STEPS`] of
     /// them; 1 = the implied rotation, 0.5 = halfway on the great arc between the two, slerp). Each is
@@ -303,6 +312,7 @@ impl Default for MatchOptions {
             reregister_rounds: 3,
             reregister_curvature_rise: Some(0.005),
             reregister_hks_tolerance: 0.02,
+            reregister_round_trip_hks_tolerance: Some(0.02),
             reregister_steps: vec![1.0, 0.5],
             zoomout: ZoomOutOptions::default(),
             selection_zoomout: selection_zoomout_default(),
@@ -387,6 +397,9 @@ impl MatchOptions {
         }
         if !(self.reregister_hks_tolerance.is_finite() && self.reregister_hks_tolerance >= 0.0) {
             return bad("reregister_hks_tolerance", format!("must be finite and >= 0, got {}", self.reregister_hks_tolerance));
+        }
+        if self.reregister_round_trip_hks_tolerance.is_some_and(|t| !(t.is_finite() && t >= 0.0)) {
+            return bad("reregister_round_trip_hks_tolerance", format!("must be finite and >= 0, got {:?}", self.reregister_round_trip_hks_tolerance));
         }
         let steps = &self.reregister_steps;
         if !(1..=MAX_REREGISTER_STEPS).contains(&steps.len()) {
@@ -649,6 +662,20 @@ impl MapAgreement {
     fn clearly_better_than(&self, old: &MapAgreement, rise: f64, hks_tolerance: f64) -> bool {
         self.curvature - old.curvature > rise && self.hks - old.hks >= -hks_tolerance
     }
+}
+
+/// The keep test of a re-registered start ([`MatchOptions::reregister_gate`]): whether maps with mean round
+/// trip `after.0` and agreement `after.1` replace the round's first maps (`before`). They do when their round
+/// trip is shorter and their HKS agreement fell by no more than
+/// [`MatchOptions::reregister_round_trip_hks_tolerance`] (an HKS agreement that is `NaN`, a constant
+/// channel, leaves the round trip to decide), or when the curvature agrees clearly better
+/// ([`MatchOptions::reregister_curvature_rise`], [`MatchOptions::reregister_hks_tolerance`]).
+fn passes_keep_test(options: &MatchOptions, before: (f64, &MapAgreement), after: (f64, &MapAgreement)) -> bool {
+    let ((rt_old, old), (rt_new, new)) = (before, after);
+    let agrees = options.reregister_curvature_rise.is_some_and(|rise| new.clearly_better_than(old, rise, options.reregister_hks_tolerance));
+    let hks_fell = |tolerance: f64| new.hks - old.hks < -tolerance;
+    let shorter = rt_new < rt_old && !options.reregister_round_trip_hks_tolerance.is_some_and(hks_fell);
+    shorter || agrees
 }
 
 /// The result of [`run`]: dense maps both ways.
@@ -1637,8 +1664,7 @@ pub async fn match_prepared_async(
                     let refined = refined_pair_maps(&nearest, &again, source, target, &bases, &options.zoomout, &Progress::new(&hold), STAGE_REREGISTRATION)?;
                     let after = bijectivity(source, &refined.forward_vertices, &refined.backward_vertices, target.vertex_count()).round_trip_mean;
                     let new = MapAgreement::of(&refined.forward_vertices, &refined.backward_vertices, (hs, ht), src, tgt);
-                    let agrees = options.reregister_curvature_rise.is_some_and(|rise| new.clearly_better_than(&old, rise, options.reregister_hks_tolerance));
-                    let passes = after < before || agrees;
+                    let passes = passes_keep_test(options, (before, &old), (after, &new));
                     report.trials.push(ReregistrationTrial { step, round_trip: after, agreement: new, passes, kept: false });
                     if passes && best.as_ref().is_none_or(|b| new.curvature > report.trials[b.0].agreement.curvature) {
                         best = Some((k, refined, again, start_rotation));
@@ -1943,6 +1969,34 @@ impl FlowEngine {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The keep test on the figures of Sumner pairs' first re-registration rounds (`cubecorr match`,
+    /// `MatchReport::reregistration[0]`; docs/registration.md sections 25-27).
+    #[test]
+    fn keep_test_bounds_the_hks_fall_of_a_shorter_round_trip() {
+        let agreement = |curvature: f64, hks: f64| MapAgreement { curvature, hks };
+        let defaults = MatchOptions::default();
+        let unbounded = MatchOptions { reregister_round_trip_hks_tolerance: None, ..MatchOptions::default() };
+        // lion-07 -> lion-06, halfway start: a round trip a little shorter, a part in the wrong place
+        let (first, half) = ((0.012716, &agreement(0.5805, 0.9601)), (0.012292, &agreement(0.5320, 0.8307)));
+        assert!(!passes_keep_test(&defaults, first, half));
+        assert!(passes_keep_test(&unbounded, first, half), "the nineteenth session's rule kept it");
+        // lion-04 -> lion-06, halfway start: shorter, the HKS agreement about the same (mean NGE 0.0558 -> 0.0507)
+        let (first, half) = ((0.014398, &agreement(0.7011, 0.9492)), (0.013618, &agreement(0.6290, 0.9516)));
+        assert!(passes_keep_test(&defaults, first, half));
+        // a fall just inside and just outside the tolerance, and a longer round trip
+        let old = agreement(0.70, 0.95);
+        assert!(passes_keep_test(&defaults, (0.0144, &old), (0.0136, &agreement(0.60, 0.935))));
+        assert!(!passes_keep_test(&defaults, (0.0144, &old), (0.0136, &agreement(0.60, 0.925))));
+        assert!(!passes_keep_test(&defaults, (0.0144, &old), (0.0150, &agreement(0.60, 0.95))));
+        // lion-07 -> lion-06, full step: the curvature rises but the HKS agreement falls (0.9601 -> 0.7416)
+        let first = (0.012716, &agreement(0.5805, 0.9601));
+        assert!(!passes_keep_test(&defaults, first, (0.017617, &agreement(0.6497, 0.7416))));
+        // the agreement rule alone: a longer round trip, curvature clearly better, HKS about the same
+        assert!(passes_keep_test(&defaults, (0.0141, &agreement(0.658, 0.90)), (0.0287, &agreement(0.805, 0.91))));
+        // a NaN HKS agreement leaves a shorter round trip to decide
+        assert!(passes_keep_test(&defaults, (0.0144, &agreement(0.7, f64::NAN)), (0.0136, &agreement(0.6, f64::NAN))));
+    }
 
     #[test]
     fn map_agreement_keeps_only_a_clear_curvature_rise_without_an_hks_fall() {

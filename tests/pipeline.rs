@@ -67,7 +67,7 @@ fn recovers_a_pose_deformation_across_remeshing() {
 fn reregistration_keeps_the_maps_with_the_shorter_round_trip_or_the_clearer_agreement() {
     // gate 0: the registration always runs again, from the rotation the refined maps imply and from
     // halfway to it; a start's maps pass when their mean round trip is shorter or the curvature agrees
-    // clearly better through them (and the HKS not clearly worse), the passing start with the highest
+    // clearly better through them (either way with the HKS not clearly worse), the passing start with the highest
     // curvature agreement is returned, and the report says which. With three rounds a further one runs only
     // after a kept one, from the maps it kept. A gate no rotation can pass (180 deg) changes nothing against
     // the re-registration off. The built-in sample pair (identity ground truth): with these options its
@@ -103,8 +103,11 @@ fn reregistration_keeps_the_maps_with_the_shorter_round_trip_or_the_clearer_agre
         assert_eq!(report.trials.iter().map(|t| t.step).collect::<Vec<_>>(), steps, "round {k}");
         for t in &report.trials {
             let agrees = t.agreement.curvature - old.curvature > rise && t.agreement.hks - old.hks >= -tolerance;
+            // a shorter round trip passes unless the HKS agreement fell by more than its own tolerance
+            let hks_fell = small_options().reregister_round_trip_hks_tolerance.is_some_and(|tol| t.agreement.hks - old.hks < -tol);
+            let shorter = t.round_trip < before && !hks_fell;
             println!("  start {}: round trip {:.4}, curvature {:.4}, hks {:.4}, passes {}, kept {}", t.step, t.round_trip, t.agreement.curvature, t.agreement.hks, t.passes, t.kept);
-            assert_eq!(t.passes, t.round_trip < before || agrees, "round {k}, start {}", t.step);
+            assert_eq!(t.passes, shorter || agrees, "round {k}, start {}", t.step);
         }
         // the kept start is the passing one with the highest curvature agreement, and none is kept when none passes
         let passing: Vec<_> = report.trials.iter().filter(|t| t.passes).collect();
@@ -260,6 +263,14 @@ fn bad_options_are_errors() {
     assert!(MatchOptions::from_json(r#"{"reregister_curvature_rise":-0.1}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"reregister_curvature_rise":0.01,"reregister_hks_tolerance":0}"#).is_ok());
     assert!(MatchOptions::from_json(r#"{"reregister_hks_tolerance":-0.01}"#).is_err());
+    // the HKS bound on a shorter round trip (docs/registration.md section 27)
+    assert_eq!(MatchOptions::default().reregister_round_trip_hks_tolerance, Some(0.02));
+    let unbounded = MatchOptions::from_json(r#"{"reregister_round_trip_hks_tolerance":null}"#).expect("null: the round trip alone");
+    assert_eq!(unbounded.reregister_round_trip_hks_tolerance, None);
+    assert!(MatchOptions::from_json(r#"{"reregister_round_trip_hks_tolerance":0.05}"#).is_ok());
+    for bad in ["-0.01", "-1"] {
+        assert!(MatchOptions::from_json(&format!(r#"{{"reregister_round_trip_hks_tolerance":{bad}}}"#)).is_err(), "{bad}");
+    }
     // the starts of a round: fractions in (0, 1], distinct, 1 to 4 of them; the full and the half step by
     // default (docs/registration.md section 26)
     assert_eq!(MatchOptions::default().reregister_steps, vec![1.0, 0.5]);
