@@ -344,12 +344,31 @@ fn run_pair(
     })
 }
 
+/// Every start of a round (`ReregistrationReport::trials`) against the round's first maps:
+/// `first rt=R c=C h=H|step=S rt=R c=C h=H pass|...` with the mean round trip `rt` and the curvature `c` and
+/// HKS `h` agreements of each, and `pass`, `kept` or `fail` (`fail_hks` for a shorter round trip refused
+/// for the HKS agreement's fall, `MatchOptions::reregister_round_trip_hks_tolerance`); empty under the gate.
+fn start_figures(r: &ReregistrationReport) -> String {
+    let Some((old, _)) = r.agreements else { return String::new() };
+    let mut out = format!("first rt={:.5} c={:.4} h={:.4}", r.round_trips.0, old.curvature, old.hks);
+    for t in &r.trials {
+        let verdict = match (t.kept, t.passes) {
+            (true, _) => "kept",
+            (false, true) => "pass",
+            (false, false) if t.round_trip < r.round_trips.0 => "fail_hks",
+            (false, false) => "fail",
+        };
+        let _ = write!(out, "|step={} rt={:.5} c={:.4} h={:.4} {verdict}", t.step, t.round_trip, t.agreement.curvature, t.agreement.hks);
+    }
+    out
+}
+
 fn write_tables(dir: &Path, rows: &[Row]) -> Result<()> {
-    let mut csv = String::from("category,source,target,grid,status,mean,median,p95,p99,border_mean,border_count,cqc_05,seconds,eval_seconds,candidates,gt_inconsistent,consistent_mean,consistent_p99,polish_degrees,reregister_degrees,reregistration,reregister_curvature\n");
+    let mut csv = String::from("category,source,target,grid,status,mean,median,p95,p99,border_mean,border_count,cqc_05,seconds,eval_seconds,candidates,gt_inconsistent,consistent_mean,consistent_p99,polish_degrees,reregister_degrees,reregistration,reregister_curvature,reregister_starts\n");
     for r in rows {
         let _ = writeln!(
             csv,
-            "{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.4},{:.3},{:.3},{},{},{:.6},{:.6},{},{},{},{}",
+            "{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.4},{:.3},{:.3},{},{},{:.6},{:.6},{},{},{},{},{}",
             r.category,
             r.source,
             r.target,
@@ -371,7 +390,8 @@ fn write_tables(dir: &Path, rows: &[Row]) -> Result<()> {
             r.polish_degrees.map(|d| format!("{d:.2}")).unwrap_or_default(),
             r.reregistration.iter().map(|x| format!("{:.2}", x.degrees)).collect::<Vec<_>>().join(";"),
             r.reregistration.iter().map(rerun_label).collect::<Vec<_>>().join(";"),
-            r.reregistration.iter().map(agreement_change).collect::<Vec<_>>().join(";")
+            r.reregistration.iter().map(agreement_change).collect::<Vec<_>>().join(";"),
+            r.reregistration.iter().map(start_figures).collect::<Vec<_>>().join(";")
         );
     }
     std::fs::write(dir.join("results.csv"), csv)?;
