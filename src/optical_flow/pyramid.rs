@@ -45,13 +45,16 @@ impl ImageStack {
         let planes = self.faces * self.channels;
         let p = ResampleParams { src_width: self.width, src_height: self.height, dst_width: dw, dst_height: dh, planes, _pad: [0; 3] };
         let mut data = vec![0.0f32; (planes * dw * dh) as usize];
-        for plane in 0..planes {
+        let (src_len, dst_len) = ((self.width * self.height) as usize, (dw * dh) as usize);
+        // one plane per job, each with its own slices (plane 0 of them)
+        for_each_chunk(&mut data, dst_len, |plane, out| {
+            let src = chunk(&self.data, plane, src_len);
             for y in 0..dh {
                 for x in 0..dw {
-                    cpu::downsample_step(&p, &self.data, &mut data, x, y, plane);
+                    cpu::downsample_step(&p, src, out, x, y, 0);
                 }
             }
-        }
+        });
         ImageStack { width: dw, height: dh, faces: self.faces, channels: self.channels, data }
     }
 }
@@ -59,14 +62,42 @@ impl ImageStack {
 fn upsample_flow(flow: &[f32], sw: u32, sh: u32, dw: u32, dh: u32, faces: u32) -> Vec<f32> {
     let p = ResampleParams { src_width: sw, src_height: sh, dst_width: dw, dst_height: dh, planes: 2 * faces, _pad: [0; 3] };
     let mut out = vec![0.0f32; (2 * faces * dw * dh) as usize];
-    for plane in 0..2 * faces {
-        for y in 0..dh {
-            for x in 0..dw {
-                cpu::upsample_flow_step(&p, flow, &mut out, x, y, plane);
+    let (src_len, dst_len) = (2 * (sw * sh) as usize, 2 * (dw * dh) as usize);
+    // one face (its two planes, 0 and 1 of its own slices: the kernel scales by the plane's parity) per job
+    for_each_chunk(&mut out, dst_len, |face, dst| {
+        let src = chunk(flow, face, src_len);
+        for plane in 0..2 {
+            for y in 0..dh {
+                for x in 0..dw {
+                    cpu::upsample_flow_step(&p, src, dst, x, y, plane);
+                }
             }
         }
-    }
+    });
     out
+}
+
+/// Chunk `i` of `len` values of `buf`.
+fn chunk(buf: &[f32], i: usize, len: usize) -> &[f32] {
+    &buf[i * len..(i + 1) * len]
+}
+
+/// Runs `job(i, chunk)` for every `chunk_len`-value chunk `i` of `buf` (the last may be shorter), natively
+/// (feature `parallel`) on rayon's pool, else in order. A kernel dispatch: each job writes only its own
+/// chunk, so the values are the same either way. A job hands a kernel its face's (or plane's) slices of
+/// every buffer with face (plane) index 0, which addresses the same elements as the whole buffers with the
+/// chunk's index.
+fn for_each_chunk(buf: &mut [f32], chunk_len: usize, job: impl Fn(usize, &mut [f32]) + Sync + Send) {
+    let chunk_len = chunk_len.max(1);
+    #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
+    {
+        use rayon::prelude::*;
+        buf.par_chunks_mut(chunk_len).enumerate().for_each(|(i, c)| job(i, c));
+    }
+    #[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
+    {
+        buf.chunks_mut(chunk_len).enumerate().for_each(|(i, c)| job(i, c));
+    }
 }
 
 fn jacobi_sweep(params: &KernelParams, motion: &[f32], flow_in: &[f32], flow_out: &mut [f32]) {
@@ -81,15 +112,7 @@ fn jacobi_sweep(params: &KernelParams, motion: &[f32], flow_in: &[f32], flow_out
             }
         }
     };
-    #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
-    {
-        use rayon::prelude::*;
-        flow_out.par_chunks_mut(2 * npix).enumerate().for_each(|(f, c)| per_face(f, c));
-    }
-    #[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
-    {
-        flow_out.chunks_mut(2 * npix).enumerate().for_each(|(f, c)| per_face(f, c));
-    }
+    for_each_chunk(flow_out, 2 * npix, per_face);
 }
 
 /// Horn-Schunck flow from `img0` to `img1` (same shape): coarse to fine over `settings.pyramid_levels`
@@ -135,22 +158,28 @@ pub fn solve_flow(img0: &ImageStack, img1: &ImageStack, weights: &[f32], setting
         let mut w1 = vec![0.0f32; n_img];
         let mut motion = vec![0.0f32; (5 * faces * w * h) as usize];
         let mut scratch = vec![0.0f32; flow.len()];
+        // per-face lengths of the images (channels planes), the flow (2) and the motion tensor (5)
+        let npix = (w * h) as usize;
+        let (image_len, flow_len) = (channels as usize * npix, 2 * npix);
         for _ in 0..settings.warps.max(1) {
-            for face in 0..faces {
+            for (image, warped, scale) in [(&a.data, &mut w0, -settings.warp_split), (&b.data, &mut w1, 1.0 - settings.warp_split)] {
+                for_each_chunk(warped, image_len, |face, out| {
+                    let (image, flow) = (chunk(image, face, image_len), chunk(&flow, face, flow_len));
+                    for y in 0..h {
+                        for x in 0..w {
+                            cpu::warp_step(&params, image, flow, scale, out, x, y, 0);
+                        }
+                    }
+                });
+            }
+            for_each_chunk(&mut motion, 5 * npix, |face, out| {
+                let (i0, i1, flow) = (chunk(&w0, face, image_len), chunk(&w1, face, image_len), chunk(&flow, face, flow_len));
                 for y in 0..h {
                     for x in 0..w {
-                        cpu::warp_step(&params, &a.data, &flow, -settings.warp_split, &mut w0, x, y, face);
-                        cpu::warp_step(&params, &b.data, &flow, 1.0 - settings.warp_split, &mut w1, x, y, face);
+                        cpu::gradient_step(&params, i0, i1, weights, flow, out, x, y, 0);
                     }
                 }
-            }
-            for face in 0..faces {
-                for y in 0..h {
-                    for x in 0..w {
-                        cpu::gradient_step(&params, &w0, &w1, weights, &flow, &mut motion, x, y, face);
-                    }
-                }
-            }
+            });
             for _ in 0..settings.iterations {
                 jacobi_sweep(&params, &motion, &flow, &mut scratch);
                 std::mem::swap(&mut flow, &mut scratch);
