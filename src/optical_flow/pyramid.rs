@@ -82,7 +82,7 @@ fn chunk(buf: &[f32], i: usize, len: usize) -> &[f32] {
     &buf[i * len..(i + 1) * len]
 }
 
-/// Runs `job(i, chunk)` for every `chunk_len`-value chunk `i` of `buf` (the last may be shorter), natively
+/// Runs `job(i, chunk)` for every `chunk_len`-value chunk `i` of `buf` (a whole number of chunks), natively
 /// (feature `parallel`) on rayon's pool, else in order. A kernel dispatch: each job writes only its own
 /// chunk, so the values are the same either way. A job hands a kernel its face's (or plane's) slices of
 /// every buffer with face (plane) index 0, which addresses the same elements as the whole buffers with the
