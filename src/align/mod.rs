@@ -191,9 +191,12 @@ pub fn rotation_candidates_multi(
         }
     }
     progress.report("align: sampling", 0.0)?;
-    let src = signal_coefficients(src_sphere, src_faces, src_signals, opts, "src_signal")?;
-    progress.report("align: sampling", 0.5)?;
-    let tgt = signal_coefficients(tgt_sphere, tgt_faces, tgt_signals, opts, "tgt_signal")?;
+    // both shapes at once natively (each is computed alone: the same values either way)
+    let (src, tgt) = crate::parallel::both(
+        || signal_coefficients(src_sphere, src_faces, src_signals, opts, "src_signal"),
+        || signal_coefficients(tgt_sphere, tgt_faces, tgt_signals, opts, "tgt_signal"),
+    );
+    let (src, tgt) = (src?, tgt?);
     progress.report("align: sampling", 1.0)?;
     candidates_from_coefficients(&tgt, &src, opts, progress)
 }

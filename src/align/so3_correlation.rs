@@ -13,7 +13,8 @@
 //! For each `beta_j` the inner sums `S_j(m, n) = sum_l f_lm conj(g_ln) d^l_{mn}(beta_j)` are formed with the
 //! `l`-recurrence (vectorised over a block of 16 betas), then one inverse 2-D FFT over `(m, n)` gives the
 //! `(alpha, gamma)` plane. Real inputs give `S(-m,-n) = conj S(m,n)`, which halves the work. Cost
-//! `O(B^4)` multiply-adds plus `O(B^3 log B)` FFT; memory: the `(2B)^3` f64 grid plus a `16 (2B)^2` complex block.
+//! `O(B^4)` multiply-adds plus `O(B^3 log B)` FFT; memory: the `(2B)^3` f64 grid plus a `16 (2B)^2` complex block per thread
+//! (natively the blocks of 16 betas run in parallel).
 
 use std::f64::consts::PI;
 
@@ -153,17 +154,16 @@ pub fn so3_correlation_grid(f: &[ShCoefficients], g: &[ShCoefficients], progress
     let ifft = FftPlanner::<f64>::new().plan_fft_inverse(n);
     let mut grid = So3Grid { bandwidth: b, values: vec![0.0; n * n * n] };
     const BLOCK: usize = 16;
-    let zero = Complex64::new(0.0, 0.0);
-    let mut s = vec![zero; BLOCK * n * n];
-    let mut t = vec![zero; n * n];
-    let mut j0 = 0;
-    while j0 < n {
-        progress.report("align: SO(3) correlation", j0 as f64 / n as f64)?;
-        let nb = BLOCK.min(n - j0);
+    let nn = n * n;
+    // the planes `j0 .. j0 + nb` of the grid into `out` (`nb * nn` values): each block is computed alone,
+    // so the values do not depend on the order in which the blocks run
+    let block = |j0: usize, out: &mut [f64]| {
+        let nb = out.len() / nn;
+        let zero = Complex64::new(0.0, 0.0);
+        let mut s = vec![zero; nb * nn];
+        let mut t = vec![zero; nn];
         let betas: Vec<f64> = (j0..j0 + nb).map(|j| PI * (2 * j + 1) as f64 / (4 * b) as f64).collect();
         let betas = Betas::new(&betas);
-        s.iter_mut().for_each(|v| *v = zero);
-        let nn = n * n;
         half_plane_sums(f, g, &rec, &betas, |m, nq, re, im| {
             let i = m.rem_euclid(n as i64) as usize * n + nq.rem_euclid(n as i64) as usize;
             let k = (-m).rem_euclid(n as i64) as usize * n + (-nq).rem_euclid(n as i64) as usize;
@@ -174,8 +174,7 @@ pub fn so3_correlation_grid(f: &[ShCoefficients], g: &[ShCoefficients], progress
                 }
             }
         });
-        for jb in 0..nb {
-            let plane = &mut s[jb * nn..(jb + 1) * nn];
+        for (jb, plane) in s.chunks_exact_mut(nn).enumerate() {
             // Rows are m, columns n: transform along n (-> gamma index c), transpose, along m (-> alpha a).
             ifft.process(plane);
             for mi in 0..n {
@@ -184,13 +183,23 @@ pub fn so3_correlation_grid(f: &[ShCoefficients], g: &[ShCoefficients], progress
                 }
             }
             ifft.process(&mut t);
-            let j = j0 + jb;
-            let out = &mut grid.values[j * nn..(j + 1) * nn];
-            for (o, v) in out.iter_mut().zip(&t) {
+            for (o, v) in out[jb * nn..(jb + 1) * nn].iter_mut().zip(&t) {
                 *o = v.re;
             }
         }
-        j0 += nb;
+    };
+    // natively the blocks run on the thread pool (progress is reported before and after them); otherwise
+    // one after the other, with progress before each
+    #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
+    {
+        use rayon::prelude::*;
+        progress.report("align: SO(3) correlation", 0.0)?;
+        grid.values.par_chunks_mut(BLOCK * nn).enumerate().for_each(|(i, out)| block(i * BLOCK, out));
+    }
+    #[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
+    for (i, out) in grid.values.chunks_mut(BLOCK * nn).enumerate() {
+        progress.report("align: SO(3) correlation", (i * BLOCK) as f64 / n as f64)?;
+        block(i * BLOCK, out);
     }
     progress.report("align: SO(3) correlation", 1.0)?;
     Ok(grid)
