@@ -3,6 +3,7 @@
 
 use super::cpu;
 use super::params::{KernelParams, ResampleParams};
+use crate::parallel::for_each_chunk;
 
 /// Settings of one flow solve on a stack of images (all faces at once). Part of
 /// [`super::RegistrationOptions`]; documented there.
@@ -77,27 +78,11 @@ fn upsample_flow(flow: &[f32], sw: u32, sh: u32, dw: u32, dh: u32, faces: u32) -
     out
 }
 
-/// Chunk `i` of `len` values of `buf`.
+/// Chunk `i` of `len` values of `buf`. The kernel dispatches below run per face (or plane) with
+/// [`for_each_chunk`]: a job hands a kernel its face's (plane's) slices of every buffer with face (plane)
+/// index 0, which addresses the same elements as the whole buffers with the chunk's index.
 fn chunk(buf: &[f32], i: usize, len: usize) -> &[f32] {
     &buf[i * len..(i + 1) * len]
-}
-
-/// Runs `job(i, chunk)` for every `chunk_len`-value chunk `i` of `buf` (a whole number of chunks), natively
-/// (feature `parallel`) on rayon's pool, else in order. A kernel dispatch: each job writes only its own
-/// chunk, so the values are the same either way. A job hands a kernel its face's (or plane's) slices of
-/// every buffer with face (plane) index 0, which addresses the same elements as the whole buffers with the
-/// chunk's index.
-fn for_each_chunk(buf: &mut [f32], chunk_len: usize, job: impl Fn(usize, &mut [f32]) + Sync + Send) {
-    let chunk_len = chunk_len.max(1);
-    #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
-    {
-        use rayon::prelude::*;
-        buf.par_chunks_mut(chunk_len).enumerate().for_each(|(i, c)| job(i, c));
-    }
-    #[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
-    {
-        buf.chunks_mut(chunk_len).enumerate().for_each(|(i, c)| job(i, c));
-    }
 }
 
 fn jacobi_sweep(params: &KernelParams, motion: &[f32], flow_in: &[f32], flow_out: &mut [f32]) {

@@ -269,15 +269,7 @@ impl MeshSampler<'_> {
             }
         };
         let mut data = vec![0.0f32; 6 * nk * npix];
-        #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
-        {
-            use rayon::prelude::*;
-            data.par_chunks_mut((nk * npix).max(1)).enumerate().for_each(|(f, c)| per_face(f, c));
-        }
-        #[cfg(not(all(feature = "parallel", not(target_arch = "wasm32"))))]
-        {
-            data.chunks_mut((nk * npix).max(1)).enumerate().for_each(|(f, c)| per_face(f, c));
-        }
+        crate::parallel::for_each_chunk(&mut data, nk * npix, per_face);
         ImageStack { width: n as u32, height: n as u32, faces: 6, channels: nk as u32, data }
     }
 }
