@@ -14,7 +14,10 @@
 //! `zdesc`, of every channel on average `zdescmean` and of the smoothed mean curvature `zcurv`), `COARSE_ONLY` (stop each candidate after the coarse levels: no final scores), `ORACLE` (one more candidate,
 //! last: the least-squares rotation of the source sphere's ground-truth points onto the target sphere's, with
 //! its angle to each alignment candidate), `HALF_TURNS` (three more candidates, before the oracle: the best
-//! turned by 180 deg about the target's HKS-weighted principal axes, `align::half_turn_candidates`).
+//! turned by 180 deg about the target's HKS-weighted principal axes, `align::half_turn_candidates`), `QUARTER_TURNS` (six more, after those: the best turned by +90 and -90 deg
+//! about each of the same axes, in ascending order of eigenvalue). With `ZDIST`, `zsel` is the pipeline's own
+//! selection score: `zcurv` through maps refined with `MatchOptions::selection_zoomout` instead of the default
+//! refinement.
 //!
 //! Criteria: `sym` = symmetric signal residual; `dist` = geodesic distortion: mean
 //! |d_S(a, b) - d_T(f(a), f(b))| over pairs of 64 farthest-point samples, each side normalised by the square
@@ -132,6 +135,19 @@ fn main() {
             let more = cubecorr::align::half_turn_candidates(&cands[0], &cands, &tgt.sphere, &tgt.channels[tgt.channels.len() - 1], 0.0);
             cands.extend(more);
         }
+        // QUARTER_TURNS: six more candidates, the best turned by +90 and -90 deg about each of the same axes
+        // (ascending eigenvalue, + before -)
+        if std::env::var("QUARTER_TURNS").is_ok() {
+            let (values, axes) = cubecorr::align::weighted_principal_axes(&tgt.sphere, &tgt.channels[tgt.channels.len() - 1]);
+            println!("weighted principal axes: eigenvalues {values:.1?}");
+            let best = cands[0].rotation;
+            for v in axes {
+                for sign in [1.0, -1.0] {
+                    let rotation = cubecorr::math::Mat3::from_axis_angle(v, sign * std::f64::consts::FRAC_PI_2) * best;
+                    cands.push(cubecorr::align::RotationCandidate { rotation, correlation: f64::NAN });
+                }
+            }
+        }
         // ORACLE: one more candidate, the rotation that best carries the source sphere's ground-truth points
         // onto the target sphere's (never available to the pipeline; shows whether the alignment missed it)
         if std::env::var("ORACLE").is_ok() {
@@ -212,6 +228,10 @@ fn main() {
                     descs.iter().sum::<f64>() / descs.len() as f64,
                     signal_correlation(&hs, &ht, &map)
                 );
+                // the pipeline's own selection score: the same correlation through the maps refined with
+                // `MatchOptions::selection_zoomout`
+                let sel = refined_vertex_map(r.src_positions(), &ms, r.tgt_positions(), &mt, &bs, &bt, &opts.selection_zoomout).unwrap();
+                line += &format!(" zsel {:.4}", signal_correlation(&hs, &ht, &sel));
             }
             if std::env::var("COARSE_ONLY").is_ok() {
                 println!("{line}{realigned}");

@@ -16,10 +16,18 @@
 //! drop below the largest) and through the refined maps (`refined`, `pipeline::refined_vertex_map`, the pipeline's selection score; the
 //! largest is the candidate the pipeline keeps). At the end, per margin of a second gate after the coarse
 //! levels: the half turns it would leave out, and the pairs whose kept candidate it would leave out.
+//!
+//! `FULL=m` (with `COARSE`; then every pair with several alignment candidates is registered too): the
+//! close calls, every candidate whose refined score is within `m` of the largest, when there are two or
+//! more: its drop below the largest coarse score, its refined score (`sel`), the same correlation through its
+//! coarse maps refined as the pipeline refines the returned maps (`MatchOptions::zoomout`, `full`), and the
+//! mean NGE of both refined maps against the ground truth (`nge_sel`, `nge_full`); `H` marks half turns.
+//! `QUARTER=1`: the quarter turns (`align::quarter_turn_candidates`) are offered after the half turns, gated
+//! alike (their drops follow the half turns' on each pair's line), and marked `quarter turn` / `Q`.
 
 use std::collections::HashMap;
 
-use cubecorr::align::{half_turn_candidates, rotation_candidates_multi, AlignOptions};
+use cubecorr::align::{half_turn_candidates, quarter_turn_candidates, rotation_candidates_multi, AlignOptions};
 use cubecorr::candidate_selection::{rigid_signal_correlation, signal_correlation};
 use cubecorr::nearest_point::MeshLocator;
 use cubecorr::operators::{smoothed_mean_curvature, CURVATURE_SMOOTHING};
@@ -67,7 +75,7 @@ fn main() {
     let margins = [0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 2.0];
     let (mut pairs_kept, mut turns_kept) = (vec![0usize; margins.len()], vec![0usize; margins.len()]);
     let mut counted = 0usize;
-    let coarse_margins = [0.1, 0.15, 0.2, 0.25];
+    let coarse_margins = [0.1, 0.15, 0.2, 0.25, 0.3];
     let (mut coarse_left, mut coarse_changed) = (vec![0usize; coarse_margins.len()], vec![0usize; coarse_margins.len()]);
     let mut coarse_pairs = 0usize;
     for (a, b) in pairs() {
@@ -93,22 +101,30 @@ fn main() {
         let al = AlignOptions { bandwidth: opts.bandwidth, max_candidates: opts.max_candidates, ..AlignOptions::default() };
         let cands =
             rotation_candidates_multi(&src.sphere, &src.mesh.faces, &sa, &tgt.sphere, &tgt.mesh.faces, &ta, &al, &Progress::none()).unwrap();
-        let turns = half_turn_candidates(&cands[0], &cands, &tgt.sphere, tgt.channels.last().unwrap(), al.min_separation_degrees);
+        let mut turns = half_turn_candidates(&cands[0], &cands, &tgt.sphere, tgt.channels.last().unwrap(), al.min_separation_degrees);
+        let half_count = turns.len();
+        if std::env::var("QUARTER").is_ok() {
+            let offered: Vec<_> = cands.iter().chain(&turns).copied().collect();
+            turns.extend(quarter_turn_candidates(&cands[0], &offered, &tgt.sphere, tgt.channels.last().unwrap(), al.min_separation_degrees));
+        }
         let locator = MeshLocator::new(&tgt.sphere, &tgt.mesh.faces);
         let best = rigid_signal_correlation(&src.sphere, cands[0].rotation, &locator, hs, ht);
         let drops: Vec<f64> = turns.iter().map(|t| best - rigid_signal_correlation(&src.sphere, t.rotation, &locator, hs, ht)).collect();
         let shown: Vec<String> = drops.iter().map(|d| format!("{d:.3}")).collect();
         println!("{a} -> {b}: {} candidates, best rigid curv {best:.3}, half-turn drops [{}]", cands.len(), shown.join(", "));
         counted += 1;
-        let kept: Vec<_> = turns.iter().zip(&drops).filter(|(_, d)| **d <= opts.half_turn_margin).map(|(t, _)| *t).collect();
-        if std::env::var("COARSE").is_ok() && !kept.is_empty() {
-            coarse_pairs += 1;
+        let kept: Vec<_> = turns.iter().zip(&drops).enumerate().filter(|(_, (_, d))| **d <= opts.half_turn_margin).map(|(k, (t, _))| (*t, k >= half_count)).collect();
+        let full_margin: Option<f64> = std::env::var("FULL").ok().and_then(|v| v.parse().ok());
+        if std::env::var("COARSE").is_ok() && (!kept.is_empty() || (full_margin.is_some() && cands.len() > 1)) {
+            coarse_pairs += usize::from(!kept.is_empty());
             let mass = cubecorr::hks::HksOptions::default().mass;
             let bs = SpectralBasis::new(&src.eigenpairs, &src.mesh.normalized_unit_area().0, mass);
             let bt = SpectralBasis::new(&tgt.eigenpairs, &tgt.mesh.normalized_unit_area().0, mass);
             let reg_opts = opts.registration_options();
-            let all: Vec<_> = cands.iter().map(|c| (c, false)).chain(kept.iter().map(|c| (c, true))).collect();
+            let all: Vec<_> = cands.iter().map(|c| (c, false)).chain(kept.iter().map(|(c, _)| (c, true))).collect();
+            let quarter: Vec<bool> = cands.iter().map(|_| false).chain(kept.iter().map(|k| k.1)).collect();
             let mut scores = Vec::new();
+            let mut spheres = Vec::new();
             for (c, _) in &all {
                 let rotated: Vec<_> = src.sphere.iter().map(|p| (c.rotation * *p).normalize()).collect();
                 let mut r = Registrar::new(&rotated, &src.mesh.faces, &src.channels, &tgt.sphere, &tgt.mesh.faces, &tgt.channels, &reg_opts).unwrap();
@@ -118,8 +134,32 @@ fn main() {
                 let (sp, tp) = (r.src_positions(), r.tgt_positions());
                 let on_t = MeshLocator::new(tp, &tgt.mesh.faces);
                 let fwd: Vec<usize> = sp.iter().map(|p| on_t.nearest_vertex(*p)).collect();
-                let refined = refined_vertex_map(sp, &src.mesh, tp, &tgt.mesh, &bs, &bt, &opts.zoomout).unwrap();
+                let refined = refined_vertex_map(sp, &src.mesh, tp, &tgt.mesh, &bs, &bt, &opts.selection_zoomout).unwrap();
                 scores.push((signal_correlation(hs, ht, &fwd), signal_correlation(hs, ht, &refined)));
+                spheres.push((sp.to_vec(), tp.to_vec()));
+            }
+            if let Some(fm) = full_margin {
+                let top1 = scores.iter().map(|s| s.1).fold(f64::NEG_INFINITY, f64::max);
+                let top0 = scores.iter().map(|s| s.0).fold(f64::NEG_INFINITY, f64::max);
+                let close: Vec<usize> = (0..all.len()).filter(|&i| scores[i].1 >= top1 - fm).collect();
+                if close.len() >= 2 {
+                    let geo_t = cubecorr::eval::HeatGeodesics::new(&tgt.mesh, &cubecorr::eval::HeatOptions::default()).unwrap();
+                    let gt = common::truth(&a, &b);
+                    let shown: Vec<String> = close
+                        .iter()
+                        .map(|&i| {
+                            let (sp, tp) = &spheres[i];
+                            let full = refined_vertex_map(sp, &src.mesh, tp, &tgt.mesh, &bs, &bt, &opts.zoomout).unwrap();
+                            let sel = refined_vertex_map(sp, &src.mesh, tp, &tgt.mesh, &bs, &bt, &opts.selection_zoomout).unwrap();
+                            let nge = |m: &[usize]| {
+                                let e = cubecorr::eval::evaluate_vertex_map(&tgt.mesh, &geo_t, m, &gt, &Progress::none()).unwrap();
+                                cubecorr::eval::summarize(&e.errors).mean
+                            };
+                            format!("{}#{i} coarse {:.3} sel {:.4} full {:.4} nge_sel {:.4} nge_full {:.4}", if quarter[i] { "Q" } else if all[i].1 { "H" } else { "" }, top0 - scores[i].0, scores[i].1, signal_correlation(hs, ht, &full), nge(&sel), nge(&full))
+                        })
+                        .collect();
+                    println!("    close: {}", shown.join("; "));
+                }
             }
             let top = scores.iter().map(|s| s.0).fold(f64::NEG_INFINITY, f64::max);
             let pick = (0..scores.len()).max_by(|&x, &y| scores[x].1.total_cmp(&scores[y].1).then(y.cmp(&x))).unwrap();
@@ -127,7 +167,7 @@ fn main() {
                 .iter()
                 .zip(&scores)
                 .enumerate()
-                .map(|(i, ((_, ht), s))| format!("{}{}coarse drop {:.3} refined {:.3}", if *ht { "half turn " } else { "" }, if i == pick { "KEPT " } else { "" }, top - s.0, s.1))
+                .map(|(i, ((_, ht), s))| format!("{}{}coarse drop {:.3} refined {:.3}", if quarter[i] { "quarter turn " } else if *ht { "half turn " } else { "" }, if i == pick { "KEPT " } else { "" }, top - s.0, s.1))
                 .collect();
             println!("    coarse: {}", shown.join("; "));
             for (m, margin) in coarse_margins.iter().enumerate() {

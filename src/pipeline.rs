@@ -103,6 +103,19 @@ pub struct MatchOptions {
     /// second ([`MatchOptions::half_turn_coarse_margin`]) leaves 100 of the 228 registered out of the
     /// selection.
     pub half_turns: bool,
+    /// Also register the best alignment candidate turned by +90 and -90 deg about each of the same weighted
+    /// principal axes ([`crate::align::quarter_turn_candidates`]; up to 6 more candidates, none within 15
+    /// deg of another), for turns about a body's long axis that neither the correlation nor the half turns
+    /// offer. They pass the same two gates as the half turns ([`MatchOptions::half_turn_margin`],
+    /// [`MatchOptions::half_turn_coarse_margin`]) and are counted with them in
+    /// [`MatchReport::half_turns_dropped`]. Default false (docs/registration.md section 29): on TOSCA-5k
+    /// michael11 -> michael16, where no alignment candidate and no half turn is right, the +90 deg turn about
+    /// the first axis is 11 deg from the rotation that best carries the ground truth and the selection
+    /// prefers it (mean NGE 0.444 -> 0.023 end to end, with `half_turn_coarse_margin` 0.25: its coarse
+    /// curvature correlation is 0.208 below the largest); but on the quadrupeds the selection's curvature
+    /// correlations (about 0.5) are too weak to choose among the turns, and it keeps wrong quarter turns on
+    /// TOSCA cat10 -> cat9 (0.020 -> 0.431) and cat1 -> cat6 (0.028 -> 0.203, at margin 0.25).
+    pub quarter_turns: bool,
     /// Gate of the half turns ([`MatchOptions::half_turns`]), dimensionless: a half turn is registered only
     /// when its rigid curvature correlation ([`crate::candidate_selection::rigid_signal_correlation`] of the
     /// smoothed mean curvature, before any registration) is at least the best alignment candidate's minus
@@ -291,6 +304,7 @@ impl Default for MatchOptions {
             bandwidth: al.bandwidth,
             max_candidates: al.max_candidates,
             half_turns: true,
+            quarter_turns: false,
             half_turn_margin: 0.25,
             half_turn_coarse_margin: 0.15,
             alpha_per_level: Vec::new(),
@@ -490,6 +504,10 @@ pub struct CandidateReport {
     /// Whether the candidate is a half turn of the best alignment candidate ([`MatchOptions::half_turns`]),
     /// not a peak of the alignment's correlation.
     pub half_turn: bool,
+    /// Whether the candidate is a quarter turn of the best alignment candidate
+    /// ([`MatchOptions::quarter_turns`]); it passes the same gates as the half turns, and the fields that
+    /// speak of half turns apply to it too.
+    pub quarter_turn: bool,
     /// Correlation of the smoothed mean curvature through the nearest-vertex maps of the spheres after the
     /// selection levels (in `[-1, 1]`; `NaN` unless half turns were registered and the selection is
     /// [`SelectionCriterion::RefinedCurvature`]): the second gate, [`MatchOptions::half_turn_coarse_margin`].
@@ -1333,11 +1351,21 @@ pub async fn match_prepared_async(
         Ok((smoothed_mean_curvature(source, CURVATURE_SMOOTHING)?, smoothed_mean_curvature(target, CURVATURE_SMOOTHING)?))
     };
     let mut rigid_curvature = vec![f64::NAN; candidates.len()];
+    // the half turns and quarter turns (both gated the same way) and which of them are quarter turns
     let mut is_half_turn = vec![false; candidates.len()];
+    let mut is_quarter_turn = vec![false; candidates.len()];
     let mut half_turns_dropped = 0;
-    if options.half_turns {
+    if options.half_turns || options.quarter_turns {
         if let (Some(best), Some(signal)) = (candidates.first().copied(), tgt.channels.last()) {
-            let more = align::half_turn_candidates(&best, &candidates, &tgt.sphere, signal, align_opts.min_separation_degrees);
+            let sep = align_opts.min_separation_degrees;
+            let mut more: Vec<(align::RotationCandidate, bool)> = Vec::new();
+            if options.half_turns {
+                more.extend(align::half_turn_candidates(&best, &candidates, &tgt.sphere, signal, sep).into_iter().map(|c| (c, false)));
+            }
+            if options.quarter_turns {
+                let offered: Vec<align::RotationCandidate> = candidates.iter().copied().chain(more.iter().map(|m| m.0)).collect();
+                more.extend(align::quarter_turn_candidates(&best, &offered, &tgt.sphere, signal, sep).into_iter().map(|c| (c, true)));
+            }
             if !more.is_empty() {
                 let (hs, ht) = curvatures_of()?;
                 let locator = MeshLocator::try_new(&tgt.sphere, &target.faces)?;
@@ -1345,12 +1373,13 @@ pub async fn match_prepared_async(
                 rigid_curvature[0] = rigid(best.rotation);
                 // NaN (a constant curvature) drops every half turn: nothing tells them apart
                 let floor = rigid_curvature[0] - options.half_turn_margin;
-                for c in more {
+                for (c, quarter) in more {
                     let k = rigid(c.rotation);
                     if k >= floor {
                         candidates.push(c);
                         rigid_curvature.push(k);
                         is_half_turn.push(true);
+                        is_quarter_turn.push(quarter);
                     } else {
                         half_turns_dropped += 1;
                     }
@@ -1606,7 +1635,8 @@ pub async fn match_prepared_async(
             refined_distortion: refined_distortions[ci],
             curvature_correlation: curvature_correlations[ci],
             rigid_curvature_correlation: rigid_curvature[ci],
-            half_turn: is_half_turn[ci],
+            half_turn: is_half_turn[ci] && !is_quarter_turn[ci],
+            quarter_turn: is_quarter_turn[ci],
             coarse_curvature_correlation: coarse_curvature[ci],
             left_after_coarse_levels: left_out[ci],
             residual,

@@ -9,7 +9,8 @@
 //! the smoothed mean curvature best; victoria12 -> victoria17 is a pair where every earlier rule kept the
 //! half turn. victoria1 -> victoria7 has a single alignment candidate, the wrong one: the half turns
 //! (`MatchOptions::half_turns`, section 15) mend it, and their gate (section 16) registers none on cat0 ->
-//! cat1. Run:
+//! cat1. michael11 -> michael16 needs a quarter turn (`MatchOptions::quarter_turns`, off by default, section
+//! 29). Run:
 //! `cargo test --test selection -- --nocapture`.
 
 use std::path::PathBuf;
@@ -182,6 +183,33 @@ fn victoria1_to_victoria7_is_mended_by_half_turn_candidates() {
     let Some((rep_off, mean_off)) = match_pair_with("victoria1", "victoria7", &off) else { return };
     assert_eq!(rep_off.candidates.len(), 1);
     assert!(mean_off > 0.3, "victoria1 -> victoria7 no longer needs the half turns: mean NGE {mean_off}");
+}
+
+#[test]
+fn michael11_to_michael16_is_mended_by_a_quarter_turn() {
+    // no alignment candidate and no half turn is right here (mean NGE 0.44 and more through their refined
+    // coarse maps); the rotation that best carries the ground truth is 94 deg from the best candidate about
+    // the target's first weighted principal axis, and the +90 deg quarter turn about it is 11 deg from that
+    // one (candidate_lab with QUARTER_TURNS and ORACLE; docs/registration.md section 29). It passes the first
+    // gate (rigid curvature correlation 0.446 against 0.625), is 0.208 below the largest coarse correlation,
+    // so the second gate must be opened to 0.25 for it, and then the selection keeps it (0.844 against 0.806)
+    let quarter = MatchOptions { quarter_turns: true, half_turn_coarse_margin: 0.25, ..selection_options() };
+    let Some((rep, mean)) = match_pair_with("michael11", "michael16", &quarter) else { return };
+    println!(
+        "michael11 -> michael16: (quarter turn, rigid curvature, coarse curvature, refined curvature) {:?}, kept {}; mean NGE {mean:.4}",
+        rep.candidates.iter().map(|c| (c.quarter_turn, c.rigid_curvature_correlation, c.coarse_curvature_correlation, c.curvature_correlation)).collect::<Vec<_>>(),
+        rep.chosen
+    );
+    let kept = &rep.candidates[rep.chosen];
+    assert!(kept.quarter_turn && !kept.half_turn, "the kept candidate is not a quarter turn");
+    let floor = rep.candidates[0].rigid_curvature_correlation - rep.options.half_turn_margin;
+    assert!(rep.candidates.iter().filter(|c| c.quarter_turn || c.half_turn).all(|c| c.rigid_curvature_correlation >= floor), "a turn under the gate was registered");
+    assert!(mean < 0.08, "michael11 -> michael16: mean NGE {mean}");
+    // without quarter turns the same gates keep a wrong match
+    let without = MatchOptions { quarter_turns: false, ..quarter };
+    let Some((rep_off, mean_off)) = match_pair_with("michael11", "michael16", &without) else { return };
+    assert!(rep_off.candidates.iter().all(|c| !c.quarter_turn));
+    assert!(mean_off > 0.3, "michael11 -> michael16 no longer needs the quarter turns: mean NGE {mean_off}");
 }
 
 #[test]

@@ -74,6 +74,35 @@ pub fn half_turn_candidates(
     added
 }
 
+/// Up to six more candidates: `best` turned by +90 and by -90 deg about each weighted principal axis of the
+/// target sphere (`Q R`, in the target's frame), in ascending order of eigenvalue, + before -, leaving out any
+/// within `min_separation_degrees` of a candidate in `existing` or of one already added. For the turns about
+/// a body's long axis that neither the SO(3) correlation nor [`half_turn_candidates`] offers: on TOSCA-5k
+/// michael11 -> michael16 every alignment candidate and half turn is a wrong match, and the rotation that
+/// best carries the ground truth is 94 deg from the best candidate about the first axis (docs/registration.md
+/// section 29). Their `correlation` is `NaN`.
+pub fn quarter_turn_candidates(
+    best: &RotationCandidate,
+    existing: &[RotationCandidate],
+    tgt_sphere: &[Vec3],
+    tgt_signal: &[f64],
+    min_separation_degrees: f64,
+) -> Vec<RotationCandidate> {
+    let (_, axes) = weighted_principal_axes(tgt_sphere, tgt_signal);
+    let min_sep = min_separation_degrees.to_radians();
+    let mut added: Vec<RotationCandidate> = Vec::new();
+    for v in axes {
+        for angle in [std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2] {
+            let rotation = Mat3::from_axis_angle(v, angle) * best.rotation;
+            let close = existing.iter().chain(added.iter()).any(|c| rotation_angle_between(c.rotation, rotation) <= min_sep);
+            if !close {
+                added.push(RotationCandidate { rotation, correlation: f64::NAN });
+            }
+        }
+    }
+    added
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -110,6 +139,34 @@ mod tests {
         let (values, axes) = weighted_principal_axes(&points, &weights);
         assert!(values[0] <= values[1] && values[1] <= values[2]);
         assert!(axes[2].dot(a).abs() > 0.999, "largest axis {:?} vs {:?}", axes[2], a);
+    }
+
+    #[test]
+    fn quarter_turns_turn_the_best_by_90_degrees_about_each_axis_in_the_target_frame() {
+        let best = RotationCandidate { rotation: Mat3::from_rotation_z(0.4) * Mat3::from_rotation_x(1.1), correlation: 0.9 };
+        // weights along x, then y, then z, so the axes come out as z, y, x (ascending eigenvalue)
+        let points = [Vec3::X, -Vec3::X, Vec3::Y, -Vec3::Y, Vec3::Z, -Vec3::Z];
+        let weights = [3.0, 3.0, 2.0, 2.0, 1.0, 1.0];
+        let turns = quarter_turn_candidates(&best, &[best], &points, &weights, 15.0);
+        assert_eq!(turns.len(), 6);
+        for (k, axis) in [Vec3::Z, Vec3::Z, Vec3::Y, Vec3::Y, Vec3::X, Vec3::X].into_iter().enumerate() {
+            let q = turns[k].rotation * best.rotation.transpose();
+            let (a, angle) = axis_angle(q);
+            assert!((angle.to_degrees() - 90.0).abs() < 1e-6, "turn {k}: {} deg", angle.to_degrees());
+            // the turn's axis is the principal axis (the sign of an eigenvector is free)
+            assert!(a.dot(axis).abs() > 1.0 - 1e-9, "turn {k}: axis {a:?}");
+            assert!(turns[k].correlation.is_nan());
+        }
+        // every turn is a proper rotation and the pairs + / - are 180 deg apart
+        for pair in turns.chunks(2) {
+            assert!((pair[0].rotation.determinant() - 1.0).abs() < 1e-12);
+            assert!((rotation_angle_between(pair[0].rotation, pair[1].rotation).to_degrees() - 180.0).abs() < 1e-6);
+        }
+        // an existing candidate 5 deg from the +90 deg turn about z hides that one only
+        let near = RotationCandidate { rotation: Mat3::from_rotation_x(5f64.to_radians()) * Mat3::from_rotation_z(std::f64::consts::FRAC_PI_2) * best.rotation, correlation: 0.8 };
+        let fewer = quarter_turn_candidates(&best, &[best, near], &points, &weights, 15.0);
+        assert_eq!(fewer.len(), 5);
+        assert!(fewer.iter().all(|c| rotation_angle_between(c.rotation, near.rotation).to_degrees() > 15.0));
     }
 
     #[test]

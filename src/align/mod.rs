@@ -33,7 +33,7 @@ pub mod so3_correlation;
 pub mod spherical_harmonics;
 pub mod wigner;
 
-pub use half_turns::{half_turn, half_turn_candidates, weighted_principal_axes};
+pub use half_turns::{half_turn, half_turn_candidates, quarter_turn_candidates, weighted_principal_axes};
 pub use least_squares::least_squares_rotation;
 
 pub use sampling::sample_equiangular;
