@@ -114,7 +114,9 @@ pub struct MatchOptions {
     /// prefers it (mean NGE 0.444 -> 0.023 end to end, with `half_turn_coarse_margin` 0.25: its coarse
     /// curvature correlation is 0.208 below the largest); but on the quadrupeds the selection's curvature
     /// correlations (about 0.5) are too weak to choose among the turns, and it keeps wrong quarter turns on
-    /// TOSCA cat10 -> cat9 (0.020 -> 0.431) and cat1 -> cat6 (0.028 -> 0.203, at margin 0.25).
+    /// TOSCA cat10 -> cat9 (0.020 -> 0.431) and cat1 -> cat6 (0.028 -> 0.203, at margin 0.25). On the 136
+    /// human TOSCA test pairs it changes no other pick (at margin 0.25), at the cost of registering the
+    /// turns that pass the first gate (michael4 -> michael8: about 1.4x the time, the same map).
     pub quarter_turns: bool,
     /// Gate of the half turns ([`MatchOptions::half_turns`]), dimensionless: a half turn is registered only
     /// when its rigid curvature correlation ([`crate::candidate_selection::rigid_signal_correlation`] of the
