@@ -108,15 +108,20 @@ pub struct MatchOptions {
     /// deg of another), for turns about a body's long axis that neither the correlation nor the half turns
     /// offer. They pass the same two gates as the half turns ([`MatchOptions::half_turn_margin`],
     /// [`MatchOptions::half_turn_coarse_margin`]) and are counted with them in
-    /// [`MatchReport::half_turns_dropped`]. Default false (docs/registration.md section 29): on TOSCA-5k
-    /// michael11 -> michael16, where no alignment candidate and no half turn is right, the +90 deg turn about
-    /// the first axis is 11 deg from the rotation that best carries the ground truth and the selection
-    /// prefers it (mean NGE 0.444 -> 0.023 end to end, with `half_turn_coarse_margin` 0.25: its coarse
-    /// curvature correlation is 0.208 below the largest); but on the quadrupeds the selection's curvature
-    /// correlations (about 0.5) are too weak to choose among the turns, and it keeps wrong quarter turns on
-    /// TOSCA cat10 -> cat9 (0.020 -> 0.431) and cat1 -> cat6 (0.028 -> 0.203, at margin 0.25). On the 136
-    /// human TOSCA test pairs it changes no other pick (at margin 0.25), at the cost of registering the
-    /// turns that pass the first gate (michael4 -> michael8: about 1.4x the time, the same map).
+    /// [`MatchReport::half_turns_dropped`]. A quarter turn the selection's curvature score prefers is kept
+    /// only when the geodesic distortion of its refined maps
+    /// ([`crate::candidate_selection::DistortionProbe`], the same refined maps) is the smallest of the
+    /// candidates scored too; otherwise the best other candidate is ([`MatchReport::quarter_turn_refused`]).
+    /// Default false (docs/registration.md section 29). On TOSCA-5k michael11 -> michael16, where no
+    /// alignment candidate and no half turn is right, the +90 deg turn about the first axis is 11 deg from
+    /// the rotation that best carries the ground truth, and both scores prefer it (mean NGE 0.444 -> 0.025
+    /// end to end, with `half_turn_coarse_margin` 0.25: its coarse curvature correlation is 0.208 below the
+    /// largest). On the quadrupeds the curvature correlations (about 0.5) are too weak to choose among the
+    /// turns: without the distortion's witness, cat10 -> cat9 kept a wrong quarter turn (0.020 -> 0.431) and
+    /// cat1 -> cat6 too (0.028 -> 0.203); with it both keep their default maps' candidates. Over the 136
+    /// human, 67 dog, horse and wolf test pairs the curvature changes no other pick. It costs the
+    /// registration of every turn past the first gate (michael4 -> michael8: about 1.4x the time, the same
+    /// map), and it was not run over every benchmark pair, so it stays off.
     pub quarter_turns: bool,
     /// Gate of the half turns ([`MatchOptions::half_turns`]), dimensionless: a half turn is registered only
     /// when its rigid curvature correlation ([`crate::candidate_selection::rigid_signal_correlation`] of the
@@ -493,7 +498,7 @@ pub struct CandidateReport {
     pub geodesic_distortion: f64,
     /// Geodesic distortion of the refined maps after the selection levels (units of sqrt(area), smaller is
     /// better; `NaN` unless [`SelectionCriterion::ExtremitiesOrRefinedDistortion`] chose among several
-    /// candidates).
+    /// candidates, or quarter turns were scored: [`MatchOptions::quarter_turns`]).
     pub refined_distortion: f64,
     /// Correlation of the smoothed mean curvature through the refined maps after the selection levels (in
     /// `[-1, 1]`, larger is better; `NaN` unless [`SelectionCriterion::RefinedCurvature`] chose among several
@@ -556,6 +561,10 @@ pub struct MatchReport {
     /// Half turns ([`MatchOptions::half_turns`]) dropped by the gate [`MatchOptions::half_turn_margin`]
     /// before registration (0 when off).
     pub half_turns_dropped: usize,
+    /// Whether the selection's curvature score preferred a quarter turn ([`MatchOptions::quarter_turns`])
+    /// that the refined maps' geodesic distortion did not witness, so the best of the other candidates was
+    /// kept instead.
+    pub quarter_turn_refused: bool,
     /// Index into `candidates` of the one kept.
     pub chosen: usize,
     /// The kept rotation (row-major), mapping the source sphere onto the target sphere: the chosen
@@ -1471,6 +1480,12 @@ pub async fn match_prepared_async(
         [only] if several => Some(only),
         _ => None,
     };
+    // a quarter turn must be witnessed by the refined maps' geodesic distortion too (MatchOptions::quarter_turns)
+    let witness_quarter_turns = options.quarter_turns
+        && curvatures.is_some()
+        && sole.is_none()
+        && (0..regs.len()).any(|ci| is_quarter_turn[ci] && !left_out[ci]);
+    let witness = if witness_quarter_turns && probe.is_none() { Some(DistortionProbe::new(source, target)?) } else { None };
     if (probe.is_some() || curvatures.is_some()) && sole.is_none() {
         progress.report(STAGE_SELECTION, 0.0)?;
         for (ci, r) in regs.iter().enumerate() {
@@ -1484,7 +1499,7 @@ pub async fn match_prepared_async(
                 _ => {
                     let (sb, tb) = bases.get_or_insert_with(|| spectral_bases(src, tgt));
                     let map = refined_vertex_map(r.src_positions(), source, r.tgt_positions(), target, sb, tb, &options.selection_zoomout)?;
-                    if let Some(probe) = &probe {
+                    if let Some(probe) = probe.as_ref().or(witness.as_ref()) {
                         refined_distortions[ci] = probe.of_vertex_map(&map)?;
                     }
                     if let Some((hs, ht)) = &curvatures {
@@ -1504,9 +1519,18 @@ pub async fn match_prepared_async(
         curvature_correlations: &curvature_correlations,
         extremity_counts,
     };
-    let chosen = sole
+    let mut chosen = sole
         .or_else(|| choose_candidate(&candidate_scores, options.selection))
         .ok_or_else(|| Error::InvalidOption { name: "max_candidates", message: "no rotation candidate".into() })?;
+    let least_distortion = refined_distortions.iter().copied().filter(|d| d.is_finite()).fold(f64::INFINITY, f64::min);
+    let witnessed = refined_distortions[chosen].is_finite() && refined_distortions[chosen] <= least_distortion;
+    let quarter_turn_refused = witness_quarter_turns && is_quarter_turn[chosen] && !witnessed;
+    if quarter_turn_refused {
+        let without_quarter_turns: Vec<f64> =
+            (0..regs.len()).map(|ci| if is_quarter_turn[ci] { f64::NAN } else { curvature_correlations[ci] }).collect();
+        let scores = CandidateScores { curvature_correlations: &without_quarter_turns, ..candidate_scores };
+        chosen = choose_candidate(&scores, options.selection).unwrap_or(chosen);
+    }
     let mut best = regs.swap_remove(chosen);
     let mut rotation = candidates[chosen].rotation;
     let mut realign_degrees = 0.0;
@@ -1738,6 +1762,7 @@ pub async fn match_prepared_async(
         stage_seconds,
         sphere: [src.sphere_diagnostics.clone(), tgt.sphere_diagnostics.clone()],
         half_turns_dropped,
+        quarter_turn_refused,
         chosen,
         rotation: rows(rotation),
         realign_degrees,

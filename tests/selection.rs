@@ -10,7 +10,8 @@
 //! half turn. victoria1 -> victoria7 has a single alignment candidate, the wrong one: the half turns
 //! (`MatchOptions::half_turns`, section 15) mend it, and their gate (section 16) registers none on cat0 ->
 //! cat1. michael11 -> michael16 needs a quarter turn (`MatchOptions::quarter_turns`, off by default, section
-//! 29). Run:
+//! 29), which the refined distortion witnesses; on cat10 -> cat9 it does not, and the quarter turn the
+//! curvature prefers is refused. Run:
 //! `cargo test --test selection -- --nocapture`.
 
 use std::path::PathBuf;
@@ -202,6 +203,10 @@ fn michael11_to_michael16_is_mended_by_a_quarter_turn() {
     );
     let kept = &rep.candidates[rep.chosen];
     assert!(kept.quarter_turn && !kept.half_turn, "the kept candidate is not a quarter turn");
+    // the geodesic distortion of its refined maps witnesses it (0.056 against 0.127 and more, measured)
+    assert!(!rep.quarter_turn_refused);
+    assert!(kept.refined_distortion.is_finite(), "the kept quarter turn's distortion was not measured");
+    assert!(rep.candidates.iter().all(|c| c.refined_distortion.is_nan() || c.refined_distortion >= kept.refined_distortion), "a candidate distorts less than the kept one");
     let floor = rep.candidates[0].rigid_curvature_correlation - rep.options.half_turn_margin;
     assert!(rep.candidates.iter().filter(|c| c.quarter_turn || c.half_turn).all(|c| c.rigid_curvature_correlation >= floor), "a turn under the gate was registered");
     assert!(mean < 0.08, "michael11 -> michael16: mean NGE {mean}");
@@ -210,6 +215,30 @@ fn michael11_to_michael16_is_mended_by_a_quarter_turn() {
     let Some((rep_off, mean_off)) = match_pair_with("michael11", "michael16", &without) else { return };
     assert!(rep_off.candidates.iter().all(|c| !c.quarter_turn));
     assert!(mean_off > 0.3, "michael11 -> michael16 no longer needs the quarter turns: mean NGE {mean_off}");
+}
+
+#[test]
+fn cat10_to_cat9_refuses_a_quarter_turn_the_distortion_does_not_witness() {
+    // on the quadrupeds the selection's curvature correlations (about 0.5) cannot choose among turns about
+    // the body's long axis: here it prefers a quarter turn (0.570 against 0.491 for the best other candidate,
+    // measured) whose refined maps distort 0.175 against 0.067 for the best alignment candidate; kept, it gave
+    // mean NGE 0.431 end to end (docs/registration.md section 29). The distortion refuses it.
+    let quarter = MatchOptions { quarter_turns: true, half_turn_coarse_margin: 0.25, ..selection_options() };
+    let Some((rep, mean)) = match_pair_with("cat10", "cat9", &quarter) else { return };
+    println!(
+        "cat10 -> cat9: (quarter turn, refined curvature, refined distortion) {:?}, kept {}, refused {}; mean NGE {mean:.4}",
+        rep.candidates.iter().map(|c| (c.quarter_turn, c.curvature_correlation, c.refined_distortion)).collect::<Vec<_>>(),
+        rep.chosen,
+        rep.quarter_turn_refused
+    );
+    let by_curvature = (0..rep.candidates.len())
+        .filter(|&i| rep.candidates[i].curvature_correlation.is_finite())
+        .max_by(|&a, &b| rep.candidates[a].curvature_correlation.total_cmp(&rep.candidates[b].curvature_correlation))
+        .expect("scored candidates");
+    assert!(rep.candidates[by_curvature].quarter_turn, "the curvature no longer prefers a quarter turn: the pair does not exercise the refusal");
+    assert!(rep.quarter_turn_refused);
+    assert!(!rep.candidates[rep.chosen].quarter_turn, "a quarter turn was kept");
+    assert!(mean < 0.1, "cat10 -> cat9: mean NGE {mean}");
 }
 
 #[test]
