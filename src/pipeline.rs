@@ -118,10 +118,12 @@ pub struct MatchOptions {
     /// end to end, with `half_turn_coarse_margin` 0.25: its coarse curvature correlation is 0.208 below the
     /// largest). On the quadrupeds the curvature correlations (about 0.5) are too weak to choose among the
     /// turns: without the distortion's witness, cat10 -> cat9 kept a wrong quarter turn (0.020 -> 0.431) and
-    /// cat1 -> cat6 too (0.028 -> 0.203); with it both keep their default maps' candidates. Over the 136
-    /// human, 67 dog, horse and wolf test pairs the curvature changes no other pick. It costs the
-    /// registration of every turn past the first gate (michael4 -> michael8: about 1.4x the time, the same
-    /// map), and it was not run over every benchmark pair, so it stays off.
+    /// cat1 -> cat6 too (0.028 -> 0.203); with it both keep their default maps. Over the other TOSCA test
+    /// pairs the curvature changes no pick; over the 144 Sumner pairs it prefers a quarter turn on 6, and
+    /// the distortion refuses all 6 (0.12-0.22 against 0.06-0.07). It costs the registration of every turn
+    /// past the first gate (michael4 -> michael8: about 1.4x the time, the same map; on Sumner 59 of 144
+    /// pairs, cat-01 -> cat-05 among them), and it was not run end to end over the benchmark, so it stays
+    /// off.
     pub quarter_turns: bool,
     /// Gate of the half turns ([`MatchOptions::half_turns`]), dimensionless: a half turn is registered only
     /// when its rigid curvature correlation ([`crate::candidate_selection::rigid_signal_correlation`] of the
