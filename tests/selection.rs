@@ -186,6 +186,27 @@ fn victoria1_to_victoria7_is_mended_by_half_turn_candidates() {
     assert!(mean_off > 0.3, "victoria1 -> victoria7 no longer needs the half turns: mean NGE {mean_off}");
 }
 
+/// [`selection_options`] with the quarter turns on and the second gate opened to 0.25, as docs/registration.md
+/// section 29 measured them.
+fn quarter_turn_options() -> MatchOptions {
+    MatchOptions { quarter_turns: true, half_turn_coarse_margin: 0.25, ..selection_options() }
+}
+
+/// Matches `a -> b` with [`quarter_turn_options`] and prints every candidate's scores.
+fn match_with_quarter_turns(a: &str, b: &str) -> Option<(cubecorr::pipeline::MatchReport, f64)> {
+    let (rep, mean) = match_pair_with(a, b, &quarter_turn_options())?;
+    println!(
+        "{a} -> {b}: (quarter turn, rigid curvature, coarse curvature, refined curvature, refined distortion) {:?}, kept {}, refused {}; mean NGE {mean:.4}",
+        rep.candidates
+            .iter()
+            .map(|c| (c.quarter_turn, c.rigid_curvature_correlation, c.coarse_curvature_correlation, c.curvature_correlation, c.refined_distortion))
+            .collect::<Vec<_>>(),
+        rep.chosen,
+        rep.quarter_turn_refused
+    );
+    Some((rep, mean))
+}
+
 #[test]
 fn michael11_to_michael16_is_mended_by_a_quarter_turn() {
     // no alignment candidate and no half turn is right here (mean NGE 0.44 and more through their refined
@@ -194,13 +215,8 @@ fn michael11_to_michael16_is_mended_by_a_quarter_turn() {
     // one (candidate_lab with QUARTER_TURNS and ORACLE; docs/registration.md section 29). It passes the first
     // gate (rigid curvature correlation 0.446 against 0.625), is 0.208 below the largest coarse correlation,
     // so the second gate must be opened to 0.25 for it, and then the selection keeps it (0.844 against 0.806)
-    let quarter = MatchOptions { quarter_turns: true, half_turn_coarse_margin: 0.25, ..selection_options() };
-    let Some((rep, mean)) = match_pair_with("michael11", "michael16", &quarter) else { return };
-    println!(
-        "michael11 -> michael16: (quarter turn, rigid curvature, coarse curvature, refined curvature) {:?}, kept {}; mean NGE {mean:.4}",
-        rep.candidates.iter().map(|c| (c.quarter_turn, c.rigid_curvature_correlation, c.coarse_curvature_correlation, c.curvature_correlation)).collect::<Vec<_>>(),
-        rep.chosen
-    );
+    let quarter = quarter_turn_options();
+    let Some((rep, mean)) = match_with_quarter_turns("michael11", "michael16") else { return };
     let kept = &rep.candidates[rep.chosen];
     assert!(kept.quarter_turn && !kept.half_turn, "the kept candidate is not a quarter turn");
     // the geodesic distortion of its refined maps witnesses it (0.056 against 0.127 and more, measured)
@@ -223,14 +239,7 @@ fn cat10_to_cat9_refuses_a_quarter_turn_the_distortion_does_not_witness() {
     // the body's long axis: here it prefers a quarter turn (0.570 against 0.491 for the best other candidate,
     // measured) whose refined maps distort 0.175 against 0.067 for the best alignment candidate; kept, it gave
     // mean NGE 0.431 end to end (docs/registration.md section 29). The distortion refuses it.
-    let quarter = MatchOptions { quarter_turns: true, half_turn_coarse_margin: 0.25, ..selection_options() };
-    let Some((rep, mean)) = match_pair_with("cat10", "cat9", &quarter) else { return };
-    println!(
-        "cat10 -> cat9: (quarter turn, refined curvature, refined distortion) {:?}, kept {}, refused {}; mean NGE {mean:.4}",
-        rep.candidates.iter().map(|c| (c.quarter_turn, c.curvature_correlation, c.refined_distortion)).collect::<Vec<_>>(),
-        rep.chosen,
-        rep.quarter_turn_refused
-    );
+    let Some((rep, mean)) = match_with_quarter_turns("cat10", "cat9") else { return };
     let by_curvature = (0..rep.candidates.len())
         .filter(|&i| rep.candidates[i].curvature_correlation.is_finite())
         .max_by(|&a, &b| rep.candidates[a].curvature_correlation.total_cmp(&rep.candidates[b].curvature_correlation))

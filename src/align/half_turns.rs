@@ -61,17 +61,7 @@ pub fn half_turn_candidates(
     tgt_signal: &[f64],
     min_separation_degrees: f64,
 ) -> Vec<RotationCandidate> {
-    let (_, axes) = weighted_principal_axes(tgt_sphere, tgt_signal);
-    let min_sep = min_separation_degrees.to_radians();
-    let mut added: Vec<RotationCandidate> = Vec::new();
-    for v in axes {
-        let rotation = half_turn(v) * best.rotation;
-        let close = existing.iter().chain(added.iter()).any(|c| rotation_angle_between(c.rotation, rotation) <= min_sep);
-        if !close {
-            added.push(RotationCandidate { rotation, correlation: f64::NAN });
-        }
-    }
-    added
+    turned_candidates(best, existing, tgt_sphere, tgt_signal, min_separation_degrees, |v| vec![half_turn(v)])
 }
 
 /// Up to six more candidates: `best` turned by +90 and by -90 deg about each weighted principal axis of the
@@ -88,12 +78,29 @@ pub fn quarter_turn_candidates(
     tgt_signal: &[f64],
     min_separation_degrees: f64,
 ) -> Vec<RotationCandidate> {
+    let quarter = std::f64::consts::FRAC_PI_2;
+    turned_candidates(best, existing, tgt_sphere, tgt_signal, min_separation_degrees, |v| {
+        vec![Mat3::from_axis_angle(v, quarter), Mat3::from_axis_angle(v, -quarter)]
+    })
+}
+
+/// `best` turned by each of `turns_about(axis)` (in the target's frame: `T R`) about each weighted principal
+/// axis of the target sphere in ascending order of eigenvalue, leaving out any turn within
+/// `min_separation_degrees` of a candidate in `existing` or of one already added; `correlation` `NaN`.
+fn turned_candidates(
+    best: &RotationCandidate,
+    existing: &[RotationCandidate],
+    tgt_sphere: &[Vec3],
+    tgt_signal: &[f64],
+    min_separation_degrees: f64,
+    turns_about: impl Fn(Vec3) -> Vec<Mat3>,
+) -> Vec<RotationCandidate> {
     let (_, axes) = weighted_principal_axes(tgt_sphere, tgt_signal);
     let min_sep = min_separation_degrees.to_radians();
     let mut added: Vec<RotationCandidate> = Vec::new();
     for v in axes {
-        for angle in [std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2] {
-            let rotation = Mat3::from_axis_angle(v, angle) * best.rotation;
+        for turn in turns_about(v) {
+            let rotation = turn * best.rotation;
             let close = existing.iter().chain(added.iter()).any(|c| rotation_angle_between(c.rotation, rotation) <= min_sep);
             if !close {
                 added.push(RotationCandidate { rotation, correlation: f64::NAN });
