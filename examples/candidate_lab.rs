@@ -138,15 +138,11 @@ fn main() {
         // QUARTER_TURNS: six more candidates, the best turned by +90 and -90 deg about each of the same axes
         // (ascending eigenvalue, + before -)
         if std::env::var("QUARTER_TURNS").is_ok() {
-            let (values, axes) = cubecorr::align::weighted_principal_axes(&tgt.sphere, &tgt.channels[tgt.channels.len() - 1]);
+            let signal = &tgt.channels[tgt.channels.len() - 1];
+            let (values, _) = cubecorr::align::weighted_principal_axes(&tgt.sphere, signal);
             println!("weighted principal axes: eigenvalues {values:.1?}");
-            let best = cands[0].rotation;
-            for v in axes {
-                for sign in [1.0, -1.0] {
-                    let rotation = cubecorr::math::Mat3::from_axis_angle(v, sign * std::f64::consts::FRAC_PI_2) * best;
-                    cands.push(cubecorr::align::RotationCandidate { rotation, correlation: f64::NAN });
-                }
-            }
+            let more = cubecorr::align::quarter_turn_candidates(&cands[0], &cands, &tgt.sphere, signal, 0.0);
+            cands.extend(more);
         }
         // ORACLE: one more candidate, the rotation that best carries the source sphere's ground-truth points
         // onto the target sphere's (never available to the pipeline; shows whether the alignment missed it)
