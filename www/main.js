@@ -1,7 +1,7 @@
 // cubecorr browser front end: page logic. The wasm lives in worker.js; this file only moves bytes and arrays
 // to and from it, draws with viewer.js and keeps the page responsive.
 import { Viewer } from './viewer.js';
-import { readLink, writeLink } from './share.js';
+import { readLink, writeLink, QUARTER_TURN_OPTIONS } from './share.js';
 import { fetchLimited, MAX_MESH_BYTES } from './fetch.js';
 import * as session from './session.js';
 import { writeGltf } from './gltf.js';
@@ -174,6 +174,7 @@ function mapHash(c) {
 // ---------------------------------------------------------------------------------------------------- options
 function readOptions({ forMatch = true } = {}) {
   const opts = { grid: $('opt-grid').value, flow: $('opt-flow').value, refinement: $('opt-refinement').value };
+  if ($('opt-turns').value === 'quarter') Object.assign(opts, QUARTER_TURN_OPTIONS);
   const lv = $('opt-levels').value.trim();
   if (lv) {
     const parts = lv.split(/[\s,]+/).filter(Boolean);
@@ -192,6 +193,7 @@ function writeOptions(o) {
   if (o.grid) $('opt-grid').value = o.grid;
   if (o.flow) $('opt-flow').value = o.flow;
   $('opt-refinement').value = o.refinement === 'none' ? 'none' : 'zoomout';
+  $('opt-turns').value = o.quarter_turns === true ? 'quarter' : 'half';
   $('opt-levels').value = o.levels ? o.levels.join(',') : '';
   $('opt-alpha').value = o.alpha !== undefined ? String(o.alpha) : '';
 }
@@ -418,6 +420,14 @@ function showReport(report) {
   if (Array.isArray(report.flow_notices)) for (const n of report.flow_notices) lines.push(`flow notice: ${n}`);
   if (Array.isArray(report.sizes)) lines.push(`sizes (vertices, faces): ${report.sizes.map((s) => s.join(', ')).join(' / ')}`);
   if (Array.isArray(report.stage_seconds)) for (const [n, s] of report.stage_seconds) lines.push(`${n}: ${Number(s).toFixed(2)} s`);
+  if (Array.isArray(report.candidates) && report.candidates.length > 0) {
+    const c = report.candidates, count = (f) => c.filter(f).length;
+    const kept = c[report.chosen];
+    const kind = !kept ? '' : kept.quarter_turn ? ' (a quarter turn)' : kept.half_turn ? ' (a half turn)' : '';
+    lines.push(`rotation candidates registered: ${c.length} (${count((x) => x.half_turn)} half turns, ${count((x) => x.quarter_turn)} quarter turns); kept #${report.chosen}${kind}`);
+  }
+  if (report.half_turns_dropped > 0) lines.push(`turns dropped by the first gate: ${report.half_turns_dropped}`);
+  if (report.quarter_turn_refused === true) lines.push('quarter turn refused: the curvature preferred it, the geodesic distortion of its maps did not');
   const b = report.bijectivity;
   if (b && typeof b === 'object') for (const [k, v] of Object.entries(b)) lines.push(`${k}: ${typeof v === 'number' ? v.toPrecision(4) : JSON.stringify(v)}`);
   $('report-text').textContent = lines.join('\n') + '\n\n' + JSON.stringify(report, null, 1);
@@ -599,7 +609,7 @@ function wire() {
   $('match-btn').addEventListener('click', runMatch);
   $('cancel-btn').addEventListener('click', cancel);
   $('colour-mode').addEventListener('change', recolour);
-  for (const id of ['opt-grid', 'opt-flow', 'opt-refinement', 'opt-levels', 'opt-alpha']) $(id).addEventListener('change', updateAddressBar);
+  for (const id of ['opt-grid', 'opt-flow', 'opt-refinement', 'opt-turns', 'opt-levels', 'opt-alpha']) $(id).addEventListener('change', updateAddressBar);
   $('copy-link-btn').addEventListener('click', async () => {
     const link = currentLink();
     test.lastLink = link;

@@ -5,11 +5,22 @@
 //   grid       cube | equirect          flow   auto | gpu | cpu
 //   refine     zoomout | none (spectral refinement of the maps; zoomout is the default and left out)
 //   levels     comma-separated integers, coarse to fine     alpha  number > 0
+//   turns      half | quarter (the turns tried besides the alignment's candidates; half is the default and
+//              left out; quarter = QUARTER_TURN_OPTIONS)
 //   cam        six numbers: camera position and orbit target (view units)
 //   pick       s<vertex> or t<vertex>: a picked vertex of the source or target
 //   match      0 = load but do not match automatically
 
 const NUM = /^-?\d+(\.\d+)?(e[-+]?\d+)?$/i;
+
+/**
+ * The match options behind "half and quarter turns": the library's quarter turns (MatchOptions::quarter_turns,
+ * off by default) with the second gate's margin (half_turn_coarse_margin) widened from 0.15 to 0.25, the
+ * setting that mended TOSCA michael11 -> michael16 (docs/registration.md section 29; there the right quarter
+ * turn's coarse curvature correlation is 0.208 below the best). On TOSCA a margin of 0.1-0.3 changes no half
+ * turn's pick.
+ */
+export const QUARTER_TURN_OPTIONS = Object.freeze({ quarter_turns: true, half_turn_coarse_margin: 0.25 });
 
 /** Parses an input descriptor; returns null when it is malformed. */
 export function parseInput(value) {
@@ -47,6 +58,7 @@ export function readLink(loc) {
   if (levels && /^\d+(,\d+)*$/.test(levels)) opts.levels = levels.split(',').map(Number);
   const alpha = params.get('alpha');
   if (alpha && NUM.test(alpha) && Number(alpha) > 0) opts.alpha = Number(alpha);
+  if (params.get('turns') === 'quarter') Object.assign(opts, QUARTER_TURN_OPTIONS);
   out.options = opts;
   const cam = params.get('cam');
   if (cam) {
@@ -70,6 +82,7 @@ export function writeLink({ src, tgt, options = {}, camera, pick }) {
   if (options.refinement) p.set('refine', options.refinement);
   if (options.levels && options.levels.length) p.set('levels', options.levels.join(','));
   if (options.alpha !== undefined) p.set('alpha', String(options.alpha));
+  if (options.quarter_turns === true) p.set('turns', 'quarter');
   if (camera) p.set('cam', camera.map((x) => Number(x.toFixed(4))).join(','));
   if (pick) p.set('pick', `${pick.slot === 'src' ? 's' : 't'}${pick.vertex}`);
   return p.toString();

@@ -169,6 +169,29 @@ describe('cubecorr browser app', () => {
     await page.close();
   });
 
+  it('tries quarter turns when a link or the switch asks for them', async (t) => {
+    const r = await openAndMatch('flow=cpu&turns=quarter', t);
+    if (!r) return;
+    const { page, h } = r;
+    log(`sample pair matched with quarter turns (CPU flow): ${h.matchSeconds.toFixed(2)} s`);
+    assert.equal(await page.locator('#opt-turns').inputValue(), 'quarter');
+    const report = await page.evaluate(() => window.cubecorrTest.report);
+    assert.equal(report.options.quarter_turns, true, 'the match did not run with quarter turns');
+    assert.equal(report.options.half_turn_coarse_margin, 0.25);
+    if (Array.isArray(report.candidates)) {
+      const quarter = report.candidates.filter((c) => c.quarter_turn).length;
+      log(`quarter turns: ${report.candidates.length} candidates registered, ${quarter} quarter turns, kept #${report.chosen}, refused ${report.quarter_turn_refused}`);
+      assert.match(await page.locator('#report-text').textContent(), new RegExp(`rotation candidates registered: ${report.candidates.length} .*${quarter} quarter turns`));
+    }
+    assertColoured(await canvasImage(page, 'matched-quarter-turns.png'), 'matched (quarter turns)');
+    // the address bar keeps the switch, and switching back to half turns drops it
+    await page.waitForFunction(() => /(^|[#&])turns=quarter(&|$)/.test(window.location.hash), null, { timeout: 10000 });
+    await page.selectOption('#opt-turns', 'half');
+    await page.waitForFunction(() => !/turns=/.test(window.location.hash), null, { timeout: 10000 });
+    assertNoErrors(page);
+    await page.close();
+  });
+
   it('exports maps, the corresponded mesh and the CQC curve, and round-trips a session file', async (t) => {
     if (!matched) { t.skip('no matched page (the CPU match did not run)'); return; }
     const { page, h } = matched;
