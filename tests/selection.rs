@@ -354,3 +354,41 @@ fn the_rotation_polish_keeps_a_rotation_whose_full_registration_fits_better() {
     assert_eq!(polished.report.rotation, plain.report.rotation);
     assert_eq!(polished.forward_vertices, plain.forward_vertices, "the kept rotation's map differs from the plain run's");
 }
+
+/// `m` turned by `angle` radians about `axis`, scaled by `scale` and shifted by `shift`.
+fn rigidly_moved(m: &TriMesh, axis: cubecorr::math::Vec3, angle: f64, scale: f64, shift: cubecorr::math::Vec3) -> TriMesh {
+    let rot = cubecorr::math::Mat3::from_axis_angle(axis.normalize(), angle);
+    TriMesh { positions: m.positions.iter().map(|p| rot * *p * scale + shift).collect(), faces: m.faces.clone() }
+}
+
+#[test]
+#[ignore = "known failure, docs/registration.md section 30: a rigid motion of lion-04 flips a near tie of the selection's curvature score to a wrong candidate"]
+fn lion04_to_lion06_keeps_the_right_candidate_under_rigid_motions() {
+    // Sumner lion-04 -> lion-06 (identity ground truth), release build, as given: two alignment
+    // candidates whose refined curvature correlations are 0.5574 (right, mean NGE 0.051) and 0.5567
+    // (wrong). Two random rigid motions with scaling of lion-04 (`cubecorr match`) both turned this near
+    // tie to the wrong candidate (mean NGE 0.390, 0.387); of the three motions below, the second does
+    // (0.387; measured in the test profile, 132 s). The coarse curvature correlation prefers the right
+    // candidate on every one (0.46-0.51 against 0.29-0.31). A pose and a size of the input should not
+    // decide the match.
+    let Some((src, tgt)) = sumner_pair("lion-04", "lion-06") else { return };
+    use cubecorr::math::Vec3;
+    let motions = [
+        ("as given", Vec3::Z, 0.0, 1.0, Vec3::ZERO),
+        ("turned 1.1 rad, x0.6", Vec3::new(0.3, -0.8, 0.5), 1.1, 0.6, Vec3::new(3.0, -2.0, 0.5)),
+        ("turned 2.5 rad, x1.7", Vec3::new(-0.6, 0.2, 0.9), 2.5, 1.7, Vec3::new(-1.0, 0.4, 2.0)),
+        ("turned 0.4 rad", Vec3::new(0.1, 0.9, -0.3), 0.4, 1.0, Vec3::new(0.2, 0.0, -0.7)),
+    ];
+    let mut failures = Vec::new();
+    for (name, axis, angle, scale, shift) in motions {
+        let moved = rigidly_moved(&src, axis, angle, scale, shift);
+        let r = run(&moved, &tgt, &MatchOptions::default(), &Progress::none()).expect("match");
+        let e = evaluate_forward(&tgt, &r.forward, &vec![false; r.forward.len()], &GroundTruth::Identity, &Progress::none()).expect("evaluate");
+        let scores: Vec<(f64, f64)> = r.report.candidates.iter().map(|c| (c.coarse_curvature_correlation, c.curvature_correlation)).collect();
+        println!("lion-04 {name} -> lion-06: (coarse, refined curvature) {scores:?}, kept {}; mean NGE {:.4}", r.report.chosen, e.all.mean);
+        if e.all.mean >= 0.1 {
+            failures.push(format!("{name}: mean NGE {:.3}", e.all.mean));
+        }
+    }
+    assert!(failures.is_empty(), "wrong matches: {failures:?}");
+}
