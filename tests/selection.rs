@@ -369,8 +369,9 @@ fn lion04_to_lion06_keeps_the_right_candidate_under_rigid_motions() {
     // (wrong). Two random rigid motions with scaling of lion-04 (`cubecorr match`) both turned this near
     // tie to the wrong candidate (mean NGE 0.390, 0.387); of the three motions below, the second does
     // (0.387; measured in the test profile, 132 s). The coarse curvature correlation prefers the right
-    // candidate on every one (0.46-0.51 against 0.29-0.31). A pose and a size of the input should not
-    // decide the match.
+    // candidate on every one (0.46-0.51 against 0.29-0.31), but it is no tie-break: over all 417 pairs'
+    // close calls it is right on 2 of 11 (section 30). A pose and a size of the input should not decide
+    // the match.
     let Some((src, tgt)) = sumner_pair("lion-04", "lion-06") else { return };
     use cubecorr::math::Vec3;
     let motions = [
