@@ -163,6 +163,30 @@ pub struct MatchOptions {
     /// How the rotation candidate to finish is chosen after the selection levels ([`SelectionCriterion`]).
     /// Default `refined_curvature`.
     pub selection: SelectionCriterion,
+    /// Nudged copies of each close rotation candidate that score it again (only under
+    /// [`SelectionCriterion::RefinedCurvature`] when two or more candidates' curvature correlations lie
+    /// within [`MatchOptions::selection_nudge_margin`] of the largest): each copy starts from the
+    /// candidate's rotation turned by [`MatchOptions::selection_nudge_degrees`] about one of `n` fixed,
+    /// evenly spread axes ([`nudge_rotations`]), is registered on the selection levels and scored like the
+    /// candidate; the close candidates are then ranked by the mean of their `n + 1` scores, and the kept one
+    /// goes on from its own, unnudged registration. 0 = off. Default 4: a single score moves by up to 0.013
+    /// under a rigid motion of the input (docs/registration.md section 30), as much as the gaps of the close
+    /// calls; section 31 measures the mean.
+    pub selection_nudges: usize,
+    /// Angle of each selection nudge ([`MatchOptions::selection_nudges`]), degrees, in (0, 30]. Default 1.
+    pub selection_nudge_degrees: f64,
+    /// Margin below the largest curvature correlation within which candidates count as close and are
+    /// nudged ([`MatchOptions::selection_nudges`]), dimensionless, >= 0. Default 0.05 (22 of the 417
+    /// Sumner and TOSCA-5k pairs have two candidates within it, 11 within 0.03; section 31).
+    pub selection_nudge_margin: f64,
+    /// Margin below the largest nudged mean ([`MatchOptions::selection_nudges`]) within which the close
+    /// candidates count as tied, dimensionless, >= 0 (0 = off): among two or more tied candidates the one of
+    /// least extremity mismatch ([`crate::candidate_selection::extremity_mismatch`]) is kept, when the shapes
+    /// have extremities. Default 0.005, about one standard error of a difference of two means of 5 scores
+    /// (single scores spread by up to 0.02 under the nudges): Sumner cat-06 -> cat-08, whose two candidates'
+    /// means lie 0.0001-0.0049 apart on the 7 copies measured and whose extremity mismatch tells them apart
+    /// (0.13-0.14 against 0.27; section 31); none of the other close calls of the 417 pairs is this close.
+    pub selection_tie_margin: f64,
     /// Rigid corrections after the selection levels: each folds the rigid part of the kept candidate's
     /// coarse registration into its rotation (the least-squares rotations of the source and of the target
     /// sphere from where they started to where the coarse flow moved them) and registers the coarse levels
@@ -324,6 +348,10 @@ impl Default for MatchOptions {
             selection_levels: 2,
             channels: ChannelKind::default(),
             selection: SelectionCriterion::default(),
+            selection_nudges: 4,
+            selection_nudge_degrees: 1.0,
+            selection_nudge_margin: 0.05,
+            selection_tie_margin: 0.005,
             realign: 1,
             polish_gate: Some(0.5),
             polish_turns: vec![20.0, 10.0, 5.0],
@@ -388,6 +416,18 @@ impl MatchOptions {
         }
         if !(self.half_turn_coarse_margin.is_finite() && self.half_turn_coarse_margin >= 0.0) {
             return bad("half_turn_coarse_margin", format!("must be finite and >= 0, got {}", self.half_turn_coarse_margin));
+        }
+        if !(self.selection_nudge_degrees > 0.0 && self.selection_nudge_degrees <= MAX_NUDGE_DEGREES) {
+            return bad("selection_nudge_degrees", format!("must be in (0, {MAX_NUDGE_DEGREES}], got {}", self.selection_nudge_degrees));
+        }
+        if !(self.selection_nudge_margin.is_finite() && self.selection_nudge_margin >= 0.0) {
+            return bad("selection_nudge_margin", format!("must be finite and >= 0, got {}", self.selection_nudge_margin));
+        }
+        if !(self.selection_tie_margin.is_finite() && self.selection_tie_margin >= 0.0) {
+            return bad("selection_tie_margin", format!("must be finite and >= 0, got {}", self.selection_tie_margin));
+        }
+        if self.selection_nudges > MAX_SELECTION_NUDGES {
+            return bad("selection_nudges", format!("must be at most {MAX_SELECTION_NUDGES}, got {}", self.selection_nudges));
         }
         if self.alpha_per_level.iter().any(|a| !(a.is_finite() && *a > 0.0)) {
             return bad("alpha_per_level", "every value must be positive".into());
@@ -506,6 +546,10 @@ pub struct CandidateReport {
     /// `[-1, 1]`, larger is better; `NaN` unless [`SelectionCriterion::RefinedCurvature`] chose among several
     /// candidates).
     pub curvature_correlation: f64,
+    /// Mean of `curvature_correlation` and of the same score of each nudged copy
+    /// ([`MatchOptions::selection_nudges`]); the selection ranks by it when it is set. `NaN` unless two or
+    /// more candidates were close and this one among them.
+    pub nudged_curvature_correlation: f64,
     /// Correlation of the smoothed mean curvature through the rigidly rotated sphere maps, before
     /// registration ([`crate::candidate_selection::rigid_signal_correlation`], in `[-1, 1]`; `NaN` unless
     /// half turns were offered: then set on the best alignment candidate and on each half turn kept).
@@ -567,6 +611,9 @@ pub struct MatchReport {
     /// that the refined maps' geodesic distortion did not witness, so the best of the other candidates was
     /// kept instead.
     pub quarter_turn_refused: bool,
+    /// Whether two or more close candidates' nudged means tied ([`MatchOptions::selection_tie_margin`]) and
+    /// the extremity mismatch chose among them.
+    pub selection_tie: bool,
     /// Index into `candidates` of the one kept.
     pub chosen: usize,
     /// The kept rotation (row-major), mapping the source sphere onto the target sphere: the chosen
@@ -864,6 +911,30 @@ pub const STAGE_REFINEMENT: &str = "spectral refinement";
 /// candidates under [`SelectionCriterion::ExtremitiesOrRefinedDistortion`] or
 /// [`SelectionCriterion::DistortionExtremities`]).
 pub const STAGE_SELECTION: &str = "candidate selection";
+
+/// Progress stage name of the nudged scores of close rotation candidates ([`MatchOptions::selection_nudges`];
+/// only when two or more are close): the fraction of the nudged copies registered and scored.
+pub const STAGE_NUDGES: &str = "candidate nudges";
+
+/// Largest [`MatchOptions::selection_nudge_degrees`]: a nudge is a small turn, not another candidate.
+pub const MAX_NUDGE_DEGREES: f64 = 30.0;
+
+/// Most [`MatchOptions::selection_nudges`] per candidate.
+pub const MAX_SELECTION_NUDGES: usize = 32;
+
+/// `n` rotations by `degrees` about axes evenly spread over the sphere (a Fibonacci spiral of `n` points,
+/// fixed, so the nudges are deterministic): the nudges of [`MatchOptions::selection_nudges`].
+pub fn nudge_rotations(n: usize, degrees: f64) -> Vec<Mat3> {
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    (0..n)
+        .map(|i| {
+            let z = 1.0 - (2 * i + 1) as f64 / n as f64;
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            let a = golden * i as f64;
+            Mat3::from_axis_angle(Vec3::new(r * a.cos(), r * a.sin(), z), degrees.to_radians())
+        })
+        .collect()
+}
 
 /// Progress stage name of the rotation polish ([`MatchOptions::polish_gate`]; only above its gate): the
 /// fraction of its coarse trial registrations run, then of the check at the finest level.
@@ -1512,16 +1583,60 @@ pub async fn match_prepared_async(
             progress.report(STAGE_SELECTION, (ci + 1) as f64 / regs.len() as f64)?;
         }
     }
+    // the close calls scored again from nudged rotations, ranked by the mean (MatchOptions::selection_nudges)
+    let mut nudged_curvature = vec![f64::NAN; regs.len()];
+    if let Some((hs, ht)) = curvatures.as_ref().filter(|_| options.selection_nudges > 0 && sole.is_none()) {
+        let top = curvature_correlations.iter().copied().filter(|c| c.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+        let close: Vec<usize> =
+            (0..regs.len()).filter(|&ci| curvature_correlations[ci] >= top - options.selection_nudge_margin).collect();
+        if close.len() >= 2 {
+            let nudges = nudge_rotations(options.selection_nudges, options.selection_nudge_degrees);
+            let total = (close.len() * nudges.len()) as f64;
+            let done = std::cell::Cell::new(0.0);
+            let report = |_: &str, f: f64| progress.report(STAGE_NUDGES, (done.get() + f) / total).is_ok();
+            progress.report(STAGE_NUDGES, 0.0)?;
+            for &ci in &close {
+                let mut sum = curvature_correlations[ci];
+                for q in &nudges {
+                    let turned = rotate(&src.sphere, *q * candidates[ci].rotation);
+                    let mut r = optical_flow::Registrar::new(&turned, &source.faces, &src.channels, &tgt.sphere, &target.faces, &tgt.channels, &reg_opts)?;
+                    for level in 0..coarse {
+                        let sub = |stage: &str, f: f64| report(stage, 0.9 * (level as f64 + f) / coarse as f64);
+                        run_level(&mut r, engine, &Progress::new(&sub)).await?;
+                    }
+                    let (sb, tb) = bases.get_or_insert_with(|| spectral_bases(src, tgt));
+                    let map = refined_vertex_map(r.src_positions(), source, r.tgt_positions(), target, sb, tb, &options.selection_zoomout)?;
+                    sum += signal_correlation(hs, ht, &map);
+                    done.set(done.get() + 1.0);
+                    progress.report(STAGE_NUDGES, done.get() / total)?;
+                }
+                nudged_curvature[ci] = sum / (nudges.len() + 1) as f64;
+            }
+        }
+    }
+    // the scores the selection ranks: the nudged means where the close calls were nudged
+    let selection_curvature = if nudged_curvature.iter().any(|c| c.is_finite()) { &nudged_curvature } else { &curvature_correlations };
     let extremity_counts = extremities.as_ref().map(|(s, t)| (s.len(), t.len()));
     let candidate_scores = CandidateScores {
         residuals: &scores,
         mismatches: &mismatches,
         distortions: &distortions,
         refined_distortions: &refined_distortions,
-        curvature_correlations: &curvature_correlations,
+        curvature_correlations: selection_curvature,
         extremity_counts,
     };
+    // a tie of the nudged means: the least extremity mismatch among the tied (MatchOptions::selection_tie_margin)
+    let top_nudged = nudged_curvature.iter().copied().filter(|c| c.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+    let tied: Vec<usize> = (0..regs.len())
+        .filter(|&ci| options.selection_tie_margin > 0.0 && nudged_curvature[ci] >= top_nudged - options.selection_tie_margin)
+        .collect();
+    let tie_winner = if tied.len() >= 2 {
+        tied.iter().copied().filter(|&ci| mismatches[ci].is_finite()).min_by(|&a, &b| mismatches[a].total_cmp(&mismatches[b]))
+    } else {
+        None
+    };
     let mut chosen = sole
+        .or(tie_winner)
         .or_else(|| choose_candidate(&candidate_scores, options.selection))
         .ok_or_else(|| Error::InvalidOption { name: "max_candidates", message: "no rotation candidate".into() })?;
     let least_distortion = refined_distortions.iter().copied().filter(|d| d.is_finite()).fold(f64::INFINITY, f64::min);
@@ -1529,11 +1644,12 @@ pub async fn match_prepared_async(
     let quarter_turn_refused = witness_quarter_turns && is_quarter_turn[chosen] && !witnessed;
     if quarter_turn_refused {
         let without_quarter_turns: Vec<f64> =
-            (0..regs.len()).map(|ci| if is_quarter_turn[ci] { f64::NAN } else { curvature_correlations[ci] }).collect();
+            (0..regs.len()).map(|ci| if is_quarter_turn[ci] { f64::NAN } else { selection_curvature[ci] }).collect();
         let scores = CandidateScores { curvature_correlations: &without_quarter_turns, ..candidate_scores };
         chosen = choose_candidate(&scores, options.selection).unwrap_or(chosen);
     }
-    let mut best = regs.swap_remove(chosen);
+    // `remove`, not `swap_remove`: the reports below take the other registrars in candidate order
+    let mut best = regs.remove(chosen);
     let mut rotation = candidates[chosen].rotation;
     let mut realign_degrees = 0.0;
     let mut polish = None;
@@ -1662,6 +1778,7 @@ pub async fn match_prepared_async(
             geodesic_distortion: distortions[ci],
             refined_distortion: refined_distortions[ci],
             curvature_correlation: curvature_correlations[ci],
+            nudged_curvature_correlation: nudged_curvature[ci],
             rigid_curvature_correlation: rigid_curvature[ci],
             half_turn: is_half_turn[ci] && !is_quarter_turn[ci],
             quarter_turn: is_quarter_turn[ci],
@@ -1765,6 +1882,7 @@ pub async fn match_prepared_async(
         sphere: [src.sphere_diagnostics.clone(), tgt.sphere_diagnostics.clone()],
         half_turns_dropped,
         quarter_turn_refused,
+        selection_tie: tie_winner.is_some(),
         chosen,
         rotation: rows(rotation),
         realign_degrees,
@@ -2028,6 +2146,31 @@ impl FlowEngine {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn nudges_turn_by_their_angle_about_spread_axes() {
+        for n in [1, 2, 4, 8] {
+            let nudges = nudge_rotations(n, 1.5);
+            assert_eq!(nudges.len(), n);
+            let axes: Vec<Vec3> = nudges
+                .iter()
+                .map(|q| {
+                    let (axis, angle) = glam::DQuat::from_mat3(q).to_axis_angle();
+                    assert!((angle.to_degrees() - 1.5).abs() < 1e-9, "{n} nudges: a turn of {} deg", angle.to_degrees());
+                    assert!((q.determinant() - 1.0).abs() < 1e-12);
+                    axis
+                })
+                .collect();
+            // spread: no two axes within 50 deg of each other when there are at most 8 of them
+            for i in 0..n {
+                for k in 0..i {
+                    let deg = axes[i].angle_between(axes[k]).to_degrees();
+                    assert!(deg > 50.0, "{n} nudges: axes {i} and {k} {deg:.1} deg apart");
+                }
+            }
+        }
+        assert_eq!(nudge_rotations(4, 1.0), nudge_rotations(4, 1.0), "deterministic");
+    }
 
     /// The keep test on the figures of Sumner pairs' first re-registration rounds (`cubecorr match`,
     /// `MatchReport::reregistration[0]`; docs/registration.md sections 25-27).

@@ -249,6 +249,11 @@ fn bad_options_are_errors() {
     assert!(MatchOptions::from_json(r#"{"zoomout":{"k_end":5000}}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"selection_zoomout":{"step":0}}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"polish_gate":-1}"#).is_err());
+    assert!(MatchOptions::from_json(r#"{"selection_nudge_degrees":0}"#).is_err());
+    assert!(MatchOptions::from_json(r#"{"selection_nudge_degrees":45}"#).is_err());
+    assert!(MatchOptions::from_json(r#"{"selection_nudge_margin":-0.1}"#).is_err());
+    assert!(MatchOptions::from_json(r#"{"selection_nudges":33}"#).is_err());
+    assert!(MatchOptions::from_json(r#"{"selection_nudges":0}"#).is_ok());
     assert!(MatchOptions::from_json(r#"{"reregister_gate":-1}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"reregister_gate":3}"#).is_ok());
     assert!(MatchOptions::from_json(r#"{"reregister_rounds":0}"#).is_err());

@@ -362,34 +362,46 @@ fn rigidly_moved(m: &TriMesh, axis: cubecorr::math::Vec3, angle: f64, scale: f64
 }
 
 #[test]
-#[ignore = "known failure, docs/registration.md section 30: a rigid motion of lion-04 flips a near tie of the selection's curvature score to a wrong candidate"]
-fn lion04_to_lion06_keeps_the_right_candidate_under_rigid_motions() {
-    // Sumner lion-04 -> lion-06 (identity ground truth), release build, as given: two alignment
-    // candidates whose refined curvature correlations are 0.5574 (right, mean NGE 0.051) and 0.5567
-    // (wrong). Two random rigid motions with scaling of lion-04 (`cubecorr match`) both turned this near
-    // tie to the wrong candidate (mean NGE 0.390, 0.387); of the three motions below, the second does
-    // (0.387; measured in the test profile, 132 s). The coarse curvature correlation prefers the right
-    // candidate on every one (0.46-0.51 against 0.29-0.31), but it is no tie-break: over all 417 pairs'
-    // close calls it is right on 2 of 11 (section 30). A pose and a size of the input should not decide
-    // the match.
+fn lion04_to_lion06_keeps_the_right_candidate_under_a_rigid_motion() {
+    // Sumner lion-04 -> lion-06 (identity ground truth): two alignment candidates whose refined curvature
+    // correlations are a near tie, 0.5574 (right, mean NGE 0.051) and 0.5567 (wrong) as given. Turned by
+    // 2.5 rad, scaled by 1.7 and shifted, the single scores are 0.548 against 0.561 and the selection
+    // without nudges kept the wrong candidate (mean NGE 0.387; docs/registration.md section 30; two random
+    // motions did the same; 4 of 6 seeded ones in section 31). The means over nudged copies
+    // (`MatchOptions::selection_nudges`) put the right candidate 0.022-0.055 above the wrong one on all 8
+    // copies measured (section 31). A pose and a size of the input should not decide the match. About
+    // 100 s in the test profile.
     let Some((src, tgt)) = sumner_pair("lion-04", "lion-06") else { return };
     use cubecorr::math::Vec3;
-    let motions = [
-        ("as given", Vec3::Z, 0.0, 1.0, Vec3::ZERO),
-        ("turned 1.1 rad, x0.6", Vec3::new(0.3, -0.8, 0.5), 1.1, 0.6, Vec3::new(3.0, -2.0, 0.5)),
-        ("turned 2.5 rad, x1.7", Vec3::new(-0.6, 0.2, 0.9), 2.5, 1.7, Vec3::new(-1.0, 0.4, 2.0)),
-        ("turned 0.4 rad", Vec3::new(0.1, 0.9, -0.3), 0.4, 1.0, Vec3::new(0.2, 0.0, -0.7)),
-    ];
-    let mut failures = Vec::new();
-    for (name, axis, angle, scale, shift) in motions {
-        let moved = rigidly_moved(&src, axis, angle, scale, shift);
-        let r = run(&moved, &tgt, &MatchOptions::default(), &Progress::none()).expect("match");
-        let e = evaluate_forward(&tgt, &r.forward, &vec![false; r.forward.len()], &GroundTruth::Identity, &Progress::none()).expect("evaluate");
-        let scores: Vec<(f64, f64)> = r.report.candidates.iter().map(|c| (c.coarse_curvature_correlation, c.curvature_correlation)).collect();
-        println!("lion-04 {name} -> lion-06: (coarse, refined curvature) {scores:?}, kept {}; mean NGE {:.4}", r.report.chosen, e.all.mean);
-        if e.all.mean >= 0.1 {
-            failures.push(format!("{name}: mean NGE {:.3}", e.all.mean));
-        }
-    }
-    assert!(failures.is_empty(), "wrong matches: {failures:?}");
+    let moved = rigidly_moved(&src, Vec3::new(-0.6, 0.2, 0.9), 2.5, 1.7, Vec3::new(-1.0, 0.4, 2.0));
+    let r = run(&moved, &tgt, &MatchOptions::default(), &Progress::none()).expect("match");
+    let e = evaluate_forward(&tgt, &r.forward, &vec![false; r.forward.len()], &GroundTruth::Identity, &Progress::none()).expect("evaluate");
+    let scores: Vec<(f64, f64)> = r.report.candidates.iter().map(|c| (c.curvature_correlation, c.nudged_curvature_correlation)).collect();
+    println!("lion-04 moved -> lion-06: (refined curvature, nudged mean) {scores:?}, kept {}; mean NGE {:.4}", r.report.chosen, e.all.mean);
+    let nudged = scores.iter().filter(|s| s.1.is_finite()).count();
+    assert!(nudged >= 2, "the pair no longer exercises the nudges: {scores:?}");
+    assert!(e.all.mean < 0.1, "a wrong match: mean NGE {:.3}, scores {scores:?}", e.all.mean);
+}
+
+#[test]
+fn cat06_to_cat08_breaks_a_tie_of_the_nudged_scores_by_the_extremities() {
+    // Sumner cat-06 -> cat-08 (identity ground truth): two alignment candidates whose refined curvature
+    // correlations tie, before and after the nudges (the nudged means 0.0001-0.0049 apart on the 7 rigidly
+    // moved copies measured), so the input's pose decided: 2 of 4 random motions kept the wrong one (mean NGE
+    // 0.72-0.73; docs/registration.md section 31). The extremity mismatch tells them apart on every copy
+    // (0.13-0.14 against 0.27) and is the tie-break (`MatchOptions::selection_tie_margin`). The motion below
+    // (seed 1 of the measurements, rounded) has the single scores prefer the wrong candidate.
+    let Some((src, tgt)) = sumner_pair("cat-06", "cat-08") else { return };
+    use cubecorr::math::Vec3;
+    let moved = rigidly_moved(&src, Vec3::new(0.8838, 0.0404, -0.4662), 1.81, 0.9937, Vec3::new(-0.101, 0.3032, 0.5774));
+    let r = run(&moved, &tgt, &MatchOptions::default(), &Progress::none()).expect("match");
+    let e = evaluate_forward(&tgt, &r.forward, &vec![false; r.forward.len()], &GroundTruth::Identity, &Progress::none()).expect("evaluate");
+    let scores: Vec<(f64, f64, f64)> =
+        r.report.candidates.iter().map(|c| (c.curvature_correlation, c.nudged_curvature_correlation, c.extremity_mismatch)).collect();
+    println!(
+        "cat-06 moved -> cat-08: (refined curvature, nudged mean, extremity mismatch) {scores:?}, kept {}, tie {}; mean NGE {:.4}",
+        r.report.chosen, r.report.selection_tie, e.all.mean
+    );
+    assert!(r.report.selection_tie, "the pair no longer exercises the tie-break: {scores:?}");
+    assert!(e.all.mean < 0.1, "a wrong match: mean NGE {:.3}, scores {scores:?}", e.all.mean);
 }

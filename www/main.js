@@ -425,6 +425,14 @@ function showReport(report) {
     const kept = c[report.chosen];
     const kind = !kept ? '' : kept.quarter_turn ? ' (a quarter turn)' : kept.half_turn ? ' (a half turn)' : '';
     lines.push(`rotation candidates registered: ${c.length} (${count((x) => x.half_turn)} half turns, ${count((x) => x.quarter_turn)} quarter turns); kept #${report.chosen}${kind}`);
+    // close calls scored again from nudged rotations (MatchOptions::selection_nudges); NaN arrives as null
+    const nudged = c.map((x, i) => [i, x]).filter(([, x]) => typeof x.nudged_curvature_correlation === 'number');
+    if (nudged.length > 0) {
+      const n = report.options && report.options.selection_nudges;
+      const shown = nudged.map(([i, x]) => `#${i} ${Number(x.curvature_correlation).toFixed(4)} -> ${x.nudged_curvature_correlation.toFixed(4)}`);
+      lines.push(`close candidates scored again from ${n} nudged copies each (score -> mean): ${shown.join(', ')}`);
+    }
+    if (report.selection_tie === true) lines.push('the nudged means tied: the candidate of least extremity mismatch was kept');
   }
   if (report.half_turns_dropped > 0) lines.push(`turns dropped by the first gate: ${report.half_turns_dropped}`);
   if (report.quarter_turn_refused === true) lines.push('quarter turn refused: the curvature preferred it, the geodesic distortion of its maps did not');
