@@ -27,7 +27,7 @@
 
 use std::collections::HashMap;
 
-use cubecorr::align::{half_turn_candidates, quarter_turn_candidates, rotation_candidates_multi, AlignOptions};
+use cubecorr::align::{half_turn_candidates, quarter_turn_candidates, AlignOptions};
 use cubecorr::candidate_selection::{rigid_signal_correlation, signal_correlation};
 use cubecorr::nearest_point::MeshLocator;
 use cubecorr::operators::{smoothed_mean_curvature, CURVATURE_SMOOTHING};
@@ -95,12 +95,8 @@ fn main() {
             });
         }
         let (Some((src, hs)), Some((tgt, ht))) = (&shapes[&a], &shapes[&b]) else { continue };
-        let na = opts.align_channels.min(src.channels.len());
-        let sa: Vec<&[f64]> = src.channels[..na].iter().map(|c| c.as_slice()).collect();
-        let ta: Vec<&[f64]> = tgt.channels[..na].iter().map(|c| c.as_slice()).collect();
-        let al = AlignOptions { bandwidth: opts.bandwidth, max_candidates: opts.max_candidates, ..AlignOptions::default() };
-        let cands =
-            rotation_candidates_multi(&src.sphere, &src.mesh.faces, &sa, &tgt.sphere, &tgt.mesh.faces, &ta, &al, &Progress::none()).unwrap();
+        let al = AlignOptions::default();
+        let cands = common::alignment_candidates(src, tgt, &opts);
         let mut turns = half_turn_candidates(&cands[0], &cands, &tgt.sphere, tgt.channels.last().unwrap(), al.min_separation_degrees);
         let half_count = turns.len();
         if std::env::var("QUARTER").is_ok() {

@@ -16,7 +16,7 @@
 //! and the mean NGE of the refined map (ground truth as in `common::truth`). At the end: on how many pairs
 //! the single score and the nudged mean keep the candidate of least NGE.
 
-use cubecorr::align::{half_turn_candidates, rotation_candidates_multi, AlignOptions};
+use cubecorr::align::{half_turn_candidates, AlignOptions};
 use cubecorr::candidate_selection::{rigid_signal_correlation, signal_correlation};
 use cubecorr::math::{Mat3, Vec3};
 use cubecorr::nearest_point::MeshLocator;
@@ -63,12 +63,8 @@ fn main() {
         let Some((_, _, src, tgt)) = load_prepared(a, b, &opts) else { continue };
         let hs = smoothed_mean_curvature(&src.mesh, CURVATURE_SMOOTHING).unwrap();
         let ht = smoothed_mean_curvature(&tgt.mesh, CURVATURE_SMOOTHING).unwrap();
-        let na = opts.align_channels.min(src.channels.len());
-        let sa: Vec<&[f64]> = src.channels[..na].iter().map(|c| c.as_slice()).collect();
-        let ta: Vec<&[f64]> = tgt.channels[..na].iter().map(|c| c.as_slice()).collect();
-        let al = AlignOptions { bandwidth: opts.bandwidth, max_candidates: opts.max_candidates, ..AlignOptions::default() };
-        let cands =
-            rotation_candidates_multi(&src.sphere, &src.mesh.faces, &sa, &tgt.sphere, &tgt.mesh.faces, &ta, &al, &Progress::none()).unwrap();
+        let al = AlignOptions::default();
+        let cands = common::alignment_candidates(&src, &tgt, &opts);
         let turns = half_turn_candidates(&cands[0], &cands, &tgt.sphere, tgt.channels.last().unwrap(), al.min_separation_degrees);
         let locator = MeshLocator::new(&tgt.sphere, &tgt.mesh.faces);
         let best = rigid_signal_correlation(&src.sphere, cands[0].rotation, &locator, &hs, &ht);

@@ -55,3 +55,20 @@ pub fn load_prepared(
         }
     }
 }
+
+/// The alignment's rotation candidates of a prepared pair, as the pipeline computes them: the coarsest
+/// `opts.align_channels` channels, `opts.bandwidth`, at most `opts.max_candidates`, best first.
+#[allow(dead_code)]
+pub fn alignment_candidates(
+    src: &cubecorr::pipeline::PreparedShape,
+    tgt: &cubecorr::pipeline::PreparedShape,
+    opts: &cubecorr::pipeline::MatchOptions,
+) -> Vec<cubecorr::align::RotationCandidate> {
+    use cubecorr::align::{rotation_candidates_multi, AlignOptions};
+    let na = opts.align_channels.min(src.channels.len());
+    let sa: Vec<&[f64]> = src.channels[..na].iter().map(|c| c.as_slice()).collect();
+    let ta: Vec<&[f64]> = tgt.channels[..na].iter().map(|c| c.as_slice()).collect();
+    let al = AlignOptions { bandwidth: opts.bandwidth, max_candidates: opts.max_candidates, ..AlignOptions::default() };
+    rotation_candidates_multi(&src.sphere, &src.mesh.faces, &sa, &tgt.sphere, &tgt.mesh.faces, &ta, &al, &cubecorr::Progress::none())
+        .expect("rotation candidates")
+}
