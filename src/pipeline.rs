@@ -182,10 +182,13 @@ pub struct MatchOptions {
     /// Margin below the largest nudged mean ([`MatchOptions::selection_nudges`]) within which the close
     /// candidates count as tied, dimensionless, >= 0 (0 = off): among two or more tied candidates the one of
     /// least extremity mismatch ([`crate::candidate_selection::extremity_mismatch`]) is kept, when the shapes
-    /// have extremities. Default 0.005, about one standard error of a difference of two means of 5 scores
-    /// (single scores spread by up to 0.02 under the nudges): Sumner cat-06 -> cat-08, whose two candidates'
-    /// means lie 0.0001-0.0049 apart on the 7 copies measured and whose extremity mismatch tells them apart
-    /// (0.13-0.14 against 0.27; section 31); none of the other close calls of the 417 pairs is this close.
+    /// have extremities. Default 0.002, set between measured cases (section 31), so only a tie well inside
+    /// the means' own noise (their differences move by about 0.002-0.005 under rigid motions) is broken:
+    /// Sumner cat-06 -> cat-08's two candidates' means lie -0.0006 ... +0.0049 apart (right minus wrong) on
+    /// 7 copies (as given and 6 moved), the extremity mismatch 0.13-0.14 against 0.27, and the 4 copies within 0.002 go to
+    /// the right one; at 0.005 TOSCA victoria2 -> victoria21 tied on one moved copy (means 0.0028 apart, the
+    /// right one ahead) and the extremities chose the wrong candidate. No other close call of the 417 pairs
+    /// as given is within 0.005.
     pub selection_tie_margin: f64,
     /// Rigid corrections after the selection levels: each folds the rigid part of the kept candidate's
     /// coarse registration into its rotation (the least-squares rotations of the source and of the target
@@ -351,7 +354,7 @@ impl Default for MatchOptions {
             selection_nudges: 4,
             selection_nudge_degrees: 1.0,
             selection_nudge_margin: 0.05,
-            selection_tie_margin: 0.005,
+            selection_tie_margin: 0.002,
             realign: 1,
             polish_gate: Some(0.5),
             polish_turns: vec![20.0, 10.0, 5.0],
