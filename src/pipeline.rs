@@ -1272,9 +1272,8 @@ fn choose_candidate(scores: &CandidateScores, criterion: SelectionCriterion) -> 
         other => other,
     };
     let by_residual = |set: &mut dyn Iterator<Item = usize>| set.min_by(|&a, &b| residuals[a].total_cmp(&residuals[b]));
-    let best = |v: &[f64]| v.iter().copied().filter(|m| m.is_finite()).fold(f64::INFINITY, f64::min);
-    let best_mismatch = best(mismatches);
-    let best_distortion = best(distortions);
+    let best_mismatch = smallest_finite(mismatches);
+    let best_distortion = smallest_finite(distortions);
     if criterion == SelectionCriterion::ExtremitiesOrRefinedDistortion {
         let mut finite: Vec<usize> = (0..refined_distortions.len()).filter(|&i| refined_distortions[i].is_finite()).collect();
         finite.sort_by(|&a, &b| refined_distortions[a].total_cmp(&refined_distortions[b]));
@@ -1358,15 +1357,39 @@ impl<'a> CoarseTrial<'a> {
         optical_flow::Registrar::new(&start, &self.source.faces, self.src_channels, self.tgt_sphere, &self.target.faces, self.tgt_channels, self.opts)
     }
 
+    /// The registration of the source sphere turned by `rotation`, run through the coarse levels on
+    /// `engine`; `progress(level, stage, fraction)` hears each level's reports (level from 0; `false`
+    /// cancels).
+    async fn registered(
+        &self,
+        rotation: Mat3,
+        engine: &mut FlowEngine,
+        progress: &dyn Fn(usize, &str, f64) -> bool,
+    ) -> Result<optical_flow::Registrar<'a>> {
+        let mut reg = self.registrar(rotation)?;
+        for level in 0..self.levels {
+            let report = |stage: &str, f: f64| progress(level, stage, f);
+            run_level(&mut reg, engine, &Progress::new(&report)).await?;
+        }
+        Ok(reg)
+    }
+
     /// The symmetric residual after registering the source sphere turned by `rotation` through the coarse
     /// levels on `engine`.
     async fn residual(&self, rotation: Mat3, engine: &mut FlowEngine, progress: &Progress<'_>) -> Result<f64> {
-        let mut reg = self.registrar(rotation)?;
-        for _ in 0..self.levels {
-            run_level(&mut reg, engine, progress).await?;
-        }
+        let reg = self.registered(rotation, engine, &|_, stage, f| progress.report(stage, f).is_ok()).await?;
         Ok(reg.symmetric_residual())
     }
+}
+
+/// The largest finite value of `values`; minus infinity when none is finite.
+fn largest_finite(values: &[f64]) -> f64 {
+    values.iter().copied().filter(|v| v.is_finite()).fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// The smallest finite value of `values`; infinity when none is finite.
+fn smallest_finite(values: &[f64]) -> f64 {
+    values.iter().copied().filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min)
 }
 
 /// Polls `fut` once with a no-op waker: the synchronous driver of the one (async) pipeline. Every future of
@@ -1494,15 +1517,21 @@ pub async fn match_prepared_async(
     // channels with the landmark distances appended (filled at the restart; declared here to outlive `best`)
     let src_channels: Vec<Vec<f64>>;
     let tgt_channels: Vec<Vec<f64>>;
-    let rotated: Vec<Vec<Vec3>> = candidates.iter().map(|c| rotate(&src.sphere, c.rotation)).collect();
+    // every candidate (and, for the close calls, every nudged copy) registered on the coarse levels
+    let trial = CoarseTrial {
+        src_sphere: &src.sphere,
+        source,
+        src_channels: &src.channels,
+        tgt_sphere: &tgt.sphere,
+        target,
+        tgt_channels: &tgt.channels,
+        opts: &reg_opts,
+        levels: coarse,
+    };
     let mut regs = Vec::with_capacity(candidates.len());
-    for (ci, rot) in rotated.iter().enumerate() {
-        let mut r = optical_flow::Registrar::new(rot, &source.faces, &src.channels, &tgt.sphere, &target.faces, &tgt.channels, &reg_opts)?;
+    for (ci, candidate) in candidates.iter().enumerate() {
         let sub = progress_scaled(progress, ci as f64 / candidates.len() as f64 * coarse as f64 / nlev as f64, coarse as f64 / nlev as f64 / candidates.len() as f64);
-        for _ in 0..coarse {
-            run_level(&mut r, engine, &Progress::new(&sub)).await?;
-        }
-        regs.push(r);
+        regs.push(trial.registered(candidate.rotation, engine, &|_, stage, f| sub(stage, f)).await?);
     }
     // selection after the coarse levels
     let scores: Vec<f64> = regs.iter().map(|r| r.symmetric_residual()).collect();
@@ -1546,7 +1575,7 @@ pub async fn match_prepared_async(
             let map: Vec<usize> = r.src_positions().iter().map(|p| locator.nearest_vertex(*p)).collect();
             coarse_curvature[ci] = signal_correlation(hs, ht, &map);
         }
-        let top = coarse_curvature.iter().copied().filter(|c| c.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+        let top = largest_finite(&coarse_curvature);
         for ci in 0..regs.len() {
             left_out[ci] = is_half_turn[ci] && !(coarse_curvature[ci] >= top - options.half_turn_coarse_margin);
         }
@@ -1589,7 +1618,7 @@ pub async fn match_prepared_async(
     // the close calls scored again from nudged rotations, ranked by the mean (MatchOptions::selection_nudges)
     let mut nudged_curvature = vec![f64::NAN; regs.len()];
     if let Some((hs, ht)) = curvatures.as_ref().filter(|_| options.selection_nudges > 0 && sole.is_none()) {
-        let top = curvature_correlations.iter().copied().filter(|c| c.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+        let top = largest_finite(&curvature_correlations);
         let close: Vec<usize> =
             (0..regs.len()).filter(|&ci| curvature_correlations[ci] >= top - options.selection_nudge_margin).collect();
         if close.len() >= 2 {
@@ -1601,12 +1630,8 @@ pub async fn match_prepared_async(
             for &ci in &close {
                 let mut sum = curvature_correlations[ci];
                 for q in &nudges {
-                    let turned = rotate(&src.sphere, *q * candidates[ci].rotation);
-                    let mut r = optical_flow::Registrar::new(&turned, &source.faces, &src.channels, &tgt.sphere, &target.faces, &tgt.channels, &reg_opts)?;
-                    for level in 0..coarse {
-                        let sub = |stage: &str, f: f64| report(stage, 0.9 * (level as f64 + f) / coarse as f64);
-                        run_level(&mut r, engine, &Progress::new(&sub)).await?;
-                    }
+                    let level_report = |level: usize, stage: &str, f: f64| report(stage, 0.9 * (level as f64 + f) / coarse as f64);
+                    let r = trial.registered(*q * candidates[ci].rotation, engine, &level_report).await?;
                     let (sb, tb) = bases.get_or_insert_with(|| spectral_bases(src, tgt));
                     let map = refined_vertex_map(r.src_positions(), source, r.tgt_positions(), target, sb, tb, &options.selection_zoomout)?;
                     sum += signal_correlation(hs, ht, &map);
@@ -1629,7 +1654,7 @@ pub async fn match_prepared_async(
         extremity_counts,
     };
     // a tie of the nudged means: the least extremity mismatch among the tied (MatchOptions::selection_tie_margin)
-    let top_nudged = nudged_curvature.iter().copied().filter(|c| c.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+    let top_nudged = largest_finite(&nudged_curvature);
     let tied: Vec<usize> = (0..regs.len())
         .filter(|&ci| options.selection_tie_margin > 0.0 && nudged_curvature[ci] >= top_nudged - options.selection_tie_margin)
         .collect();
@@ -1642,7 +1667,7 @@ pub async fn match_prepared_async(
         .or(tie_winner)
         .or_else(|| choose_candidate(&candidate_scores, options.selection))
         .ok_or_else(|| Error::InvalidOption { name: "max_candidates", message: "no rotation candidate".into() })?;
-    let least_distortion = refined_distortions.iter().copied().filter(|d| d.is_finite()).fold(f64::INFINITY, f64::min);
+    let least_distortion = smallest_finite(&refined_distortions);
     let witnessed = refined_distortions[chosen].is_finite() && refined_distortions[chosen] <= least_distortion;
     let quarter_turn_refused = witness_quarter_turns && is_quarter_turn[chosen] && !witnessed;
     if quarter_turn_refused {
@@ -1682,7 +1707,7 @@ pub async fn match_prepared_async(
     let (src_restart, tgt_restart) =
         if landmarks.is_empty() { (&src.channels, &tgt.channels) } else { (&src_channels, &tgt_channels) };
     if restart {
-        let mut start_positions = rotated[chosen].clone();
+        let mut start_positions = rotate(&src.sphere, candidates[chosen].rotation);
         // progress holds still during the repeated coarse levels (cancelling still works)
         let hold = progress_scaled(progress, coarse as f64 / nlev as f64, 0.0);
         for pass in 0..options.realign.max(1) {
