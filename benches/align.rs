@@ -248,7 +248,7 @@ fn bench_rotated_copies(label: &str, path: &str, seed: u64) {
     let mut worst_line = String::new();
     for trial in 0..20 {
         let r = rng.rotation();
-        let rotated = cubecorr::TriMesh { positions: mesh.positions.iter().map(|p| r * *p).collect(), faces: mesh.faces.clone() };
+        let rotated = mesh.transformed(|p| r * p);
         let t = Instant::now();
         let (s1, c1, _, _) = match cli_prepare(&rotated) {
             Ok(p) => p,

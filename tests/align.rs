@@ -407,7 +407,7 @@ fn cli_path_recovers_rotations_of_a_generated_mesh() {
     let mut worst: f64 = 0.0;
     for trial in 0..20 {
         let r = rng.rotation();
-        let rotated = cubecorr::TriMesh { positions: mesh.positions.iter().map(|p| r * *p).collect(), faces: mesh.faces.clone() };
+        let rotated = mesh.transformed(|p| r * p);
         let (s1, c1) = prepare(&rotated);
         let a: Vec<&[f64]> = c0.iter().map(|v| v.as_slice()).collect();
         let b: Vec<&[f64]> = c1.iter().map(|v| v.as_slice()).collect();

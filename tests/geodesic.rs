@@ -233,7 +233,7 @@ fn batched_fields_equal_single_solves_and_point_sources_work() {
 #[test]
 fn distances_scale_with_the_mesh() {
     let mesh = icosphere(3);
-    let big = TriMesh::new(mesh.positions.iter().map(|p| *p * 1e3).collect(), mesh.faces.clone());
+    let big = mesh.transformed(|p| p * 1e3);
     let d1 = HeatGeodesics::new(&mesh, &HeatOptions::default()).unwrap().distances_from(&[4]).unwrap();
     let d2 = HeatGeodesics::new(&big, &HeatOptions::default()).unwrap().distances_from(&[4]).unwrap();
     for (a, b) in d1.iter().zip(&d2) {

@@ -45,10 +45,6 @@ fn rel_diff(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-fn transformed(mesh: &TriMesh, f: impl Fn(Vec3) -> Vec3) -> TriMesh {
-    TriMesh::new(mesh.positions.iter().map(|p| f(*p)).collect(), mesh.faces.clone())
-}
-
 /// HKS is invariant to a rigid motion and (after the unit-area normalisation) to scale 1e-3 and 1e3.
 /// Bound: relative difference (max over vertices and times, relative to the max of the signal) < 1e-8; the
 /// differences come only from rounding of the transformed coordinates.
@@ -62,9 +58,9 @@ fn invariant_to_rigid_motion_and_scale() {
     let rot = Mat3::from_axis_angle(Vec3::new(1.0, 2.0, -0.5).normalize(), 1.234);
     let t = Vec3::new(3.0, -7.0, 11.0);
     let cases: Vec<(&str, TriMesh)> = vec![
-        ("rigid", transformed(&mesh, |p| rot * p + t)),
-        ("scale 1e-3", transformed(&mesh, |p| p * 1e-3 + t * 1e-3)),
-        ("scale 1e3", transformed(&mesh, |p| rot * p * 1e3)),
+        ("rigid", mesh.transformed(|p| rot * p + t)),
+        ("scale 1e-3", mesh.transformed(|p| p * 1e-3 + t * 1e-3)),
+        ("scale 1e3", mesh.transformed(|p| rot * p * 1e3)),
     ];
     for (name, m) in cases {
         let h = hks(&m, &opts, &Progress::none()).unwrap();

@@ -636,7 +636,7 @@ fn glb_with_mirroring_matrix_keeps_faces_outward() {
     }
     // Winding reversed by the reader: still outward (positive volume about the centre).
     let centre = Vec3::new(0.0, 3.0, 0.0);
-    let shifted = TriMesh::new(l.mesh.positions.iter().map(|p| *p - centre).collect(), l.mesh.faces.clone());
+    let shifted = l.mesh.transformed(|p| p - centre);
     assert!(signed_volume6(&shifted) > 0.0);
     // Same mesh with Format::Gltf given explicitly: the container is detected.
     assert_eq!(read(&glb_of(&ico, ""), Some(Format::Gltf)).unwrap().format, Format::Glb);

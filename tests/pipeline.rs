@@ -35,10 +35,6 @@ fn remeshed_walk_sit() -> (TriMesh, TriMesh, GroundTruth) {
     (a, b, truth)
 }
 
-fn transformed(m: &TriMesh, rot: Mat3, scale: f64, shift: Vec3) -> TriMesh {
-    TriMesh { positions: m.positions.iter().map(|p| rot * *p * scale + shift).collect(), faces: m.faces.clone() }
-}
-
 #[test]
 fn recovers_a_known_pose_deformation() {
     // the built-in sample pair: walk -> sit, same connectivity (identity ground truth); skinning with
@@ -160,8 +156,8 @@ fn rigid_motion_and_scaling_do_not_change_the_result() {
     let base = run(&a, &b, &o, &Progress::none()).expect("run");
     let (m0, _) = mean_nge(&b, &base, &GroundTruth::Identity);
     let rot = Mat3::from_axis_angle(Vec3::new(0.3, -0.8, 0.5).normalize(), 1.1);
-    let moved = transformed(&a, rot, 1.0, Vec3::new(3.0, -2.0, 0.5));
-    let scaled = transformed(&a, Mat3::IDENTITY, 7.5, Vec3::ZERO);
+    let moved = a.transformed(|p| rot * p + Vec3::new(3.0, -2.0, 0.5));
+    let scaled = a.transformed(|p| p * 7.5);
     for (name, src) in [("rigid motion", &moved), ("uniform scaling x7.5", &scaled)] {
         let r = run(src, &b, &o, &Progress::none()).expect("run");
         let (m, _) = mean_nge(&b, &r, &GroundTruth::Identity);

@@ -588,10 +588,6 @@ mod invariance {
         p.bary[0] * m.positions[a] + p.bary[1] * m.positions[b] + p.bary[2] * m.positions[c]
     }
 
-    fn transformed(m: &TriMesh, f: impl Fn(Vec3) -> Vec3) -> TriMesh {
-        TriMesh::new(m.positions.iter().map(|p| f(*p)).collect(), m.faces.clone())
-    }
-
     #[test]
     #[ignore = "slow (about 10 pipeline runs); figures in docs/robustness.md"]
     fn invariance_rigid_motion_and_scale() {
@@ -602,11 +598,11 @@ mod invariance {
         let rot = cubecorr::math::Mat3::from_euler(glam::EulerRot::ZYX, 1.1, -0.6, 2.4);
         let shift = Vec3::new(3.0, -7.0, 0.5);
         let cases: Vec<(String, TriMesh, TriMesh)> = vec![
-            ("target rotated + translated".into(), src.clone(), transformed(&tgt, |p| rot * p + shift)),
-            ("source rotated + translated".into(), transformed(&src, |p| rot * p + shift), tgt.clone()),
-            ("target scaled 1e-3".into(), src.clone(), transformed(&tgt, |p| 1e-3 * p)),
-            ("target scaled 1e3".into(), src.clone(), transformed(&tgt, |p| 1e3 * p)),
-            ("both scaled 1e-3 / 1e3".into(), transformed(&src, |p| 1e-3 * p), transformed(&tgt, |p| 1e3 * p)),
+            ("target rotated + translated".into(), src.clone(), tgt.transformed(|p| rot * p + shift)),
+            ("source rotated + translated".into(), src.transformed(|p| rot * p + shift), tgt.clone()),
+            ("target scaled 1e-3".into(), src.clone(), tgt.transformed(|p| 1e-3 * p)),
+            ("target scaled 1e3".into(), src.clone(), tgt.transformed(|p| 1e3 * p)),
+            ("both scaled 1e-3 / 1e3".into(), src.transformed(|p| 1e-3 * p), tgt.transformed(|p| 1e3 * p)),
         ];
         for (name, s, t) in cases {
             let r = matched(&s, &t);

@@ -358,7 +358,7 @@ fn the_rotation_polish_keeps_a_rotation_whose_full_registration_fits_better() {
 /// `m` turned by `angle` radians about `axis`, scaled by `scale` and shifted by `shift`.
 fn rigidly_moved(m: &TriMesh, axis: cubecorr::math::Vec3, angle: f64, scale: f64, shift: cubecorr::math::Vec3) -> TriMesh {
     let rot = cubecorr::math::Mat3::from_axis_angle(axis.normalize(), angle);
-    TriMesh { positions: m.positions.iter().map(|p| rot * *p * scale + shift).collect(), faces: m.faces.clone() }
+    m.transformed(|p| rot * p * scale + shift)
 }
 
 #[test]

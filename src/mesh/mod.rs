@@ -118,6 +118,12 @@ impl TriMesh {
         }
     }
 
+    /// A copy with every vertex position `p` replaced by `f(p)` and the same faces: a rigid motion, a
+    /// scaling or any other map of the embedding (the connectivity, and so the face order, is kept).
+    pub fn transformed(&self, f: impl Fn(Vec3) -> Vec3) -> TriMesh {
+        TriMesh { positions: self.positions.iter().map(|p| f(*p)).collect(), faces: self.faces.clone() }
+    }
+
     /// The transform that centres the surface at its area centroid and scales it to unit total area.
     pub fn unit_area_normalization(&self) -> Normalization {
         let area = self.area();
@@ -128,8 +134,7 @@ impl TriMesh {
     /// A copy centred at the area centroid with unit total area, and the transform used.
     pub fn normalized_unit_area(&self) -> (TriMesh, Normalization) {
         let n = self.unit_area_normalization();
-        let positions = self.positions.iter().map(|p| (*p - n.centre) * n.scale).collect();
-        (TriMesh { positions, faces: self.faces.clone() }, n)
+        (self.transformed(|p| (p - n.centre) * n.scale), n)
     }
 
     /// Mean edge length over all face corners (each interior edge counted twice).

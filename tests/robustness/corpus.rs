@@ -80,7 +80,7 @@ pub fn union(a: &TriMesh, b: &TriMesh) -> TriMesh {
 }
 
 fn translated(m: &TriMesh, d: Vec3) -> TriMesh {
-    TriMesh::new(m.positions.iter().map(|p| *p + d).collect(), m.faces.clone())
+    m.transformed(|p| p + d)
 }
 
 fn invalid(variant: &'static str, keyword: &'static str) -> Expect {
