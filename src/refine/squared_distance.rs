@@ -14,7 +14,7 @@
 /// How many partial sums run side by side.
 pub const LANES: usize = 8;
 
-/// How many coordinates are summed between two checks of the early exit.
+/// How many coordinates are summed between two checks of the early exit, after the first check.
 const CHECK_EVERY: usize = 4 * LANES;
 
 /// `offset + |a - b|^2` over the first `min(a.len(), b.len())` coordinates, in the fixed order described in
@@ -23,16 +23,25 @@ const CHECK_EVERY: usize = 4 * LANES;
 /// Stops early, returning a value `> bound`, once the partial result exceeds `bound`: every added term is
 /// non-negative and rounding is monotone, so the full result would exceed `bound` too. With
 /// `bound = f64::INFINITY` the full result is returned. `offset` (non-negative, for example an anchor term)
-/// is added to the combined lanes before every comparison and at the end.
+/// is added to the combined lanes before every comparison and at the end. The checks come before the first
+/// coordinate (`offset` alone), after the first group of [`LANES`] coordinates and then after every
+/// `CHECK_EVERY` (32): the leading coordinates are where the refinement's searches put the anchor
+/// positions, whose terms are the largest, so a far row is usually rejected there. Where the checks come
+/// changes no returned value that is `<= bound`.
 #[inline]
 pub fn squared_distance(a: &[f64], b: &[f64], offset: f64, bound: f64) -> f64 {
+    if offset > bound {
+        return offset;
+    }
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
     let full = n / LANES * LANES;
     let mut lanes = [0.0f64; LANES];
     let mut at = 0;
+    let mut step = LANES;
     while at < full {
-        let end = (at + CHECK_EVERY).min(full);
+        let end = (at + step).min(full);
+        step = CHECK_EVERY;
         for (ca, cb) in a[at..end].chunks_exact(LANES).zip(b[at..end].chunks_exact(LANES)) {
             for l in 0..LANES {
                 let d = ca[l] - cb[l];
@@ -96,6 +105,9 @@ mod tests {
             }
             // at or above the full value, no exit: the exact full value comes back
             assert_eq!(squared_distance(&a, &b, 0.0, full).to_bits(), full.to_bits());
+            // an offset above the bound is an exit before the first coordinate
+            assert!(squared_distance(&a, &b, 2.0, 1.0) > 1.0);
+            assert_eq!(squared_distance(&a, &b, 2.0, f64::INFINITY).to_bits(), squared_distance(&a, &b, 2.0, 2.0 + full).to_bits());
         }
     }
 
