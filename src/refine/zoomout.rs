@@ -570,7 +570,7 @@ fn nearest_rows(onto: &SpectralBasis, anchors: Option<(&[crate::math::Vec3], &[c
     let d = k + extra;
     let mut points = Vec::with_capacity(onto.n * d);
     // the anchor coordinates first: a far candidate is then rejected at the distance's first early-exit
-    // check after a coordinate (after the first group of 8; squared_distance)
+    // check, after the first group of 8 coordinates (squared_distance)
     for v in 0..onto.n {
         if let Some((_, a)) = anchors {
             points.extend((w * a[v]).to_array());
