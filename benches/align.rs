@@ -182,10 +182,13 @@ fn bench_align_generated() {
 }
 
 
+/// A prepared mesh: sphere positions, channels, sphere-map seconds, HKS seconds.
+type Prepared = (Vec<Vec3>, Vec<Vec<f64>>, f64, f64);
+
 /// What `cubecorr align` computes for one mesh: its sphere (default [`cubecorr::sphere::SphereMapOptions`]) and
 /// the registration channels of the default HKS times ([`cubecorr::pipeline::hks_channels`]), of which the CLI
 /// uses the `CLI_CHANNELS` coarsest. Returns (sphere positions, channels, sphere-map seconds, HKS seconds).
-fn cli_prepare(m: &cubecorr::TriMesh) -> Result<(Vec<Vec3>, Vec<Vec<f64>>, f64, f64), String> {
+fn cli_prepare(m: &cubecorr::TriMesh) -> Result<Prepared, String> {
     let t = Instant::now();
     let sm = cubecorr::sphere::sphere_map(m, &Default::default(), &Progress::none()).map_err(|e| format!("sphere map: {e}"))?;
     let t_sm = t.elapsed().as_secs_f64();

@@ -81,6 +81,7 @@ fn spectral_fit(r: &Registrar, bs: &SpectralBasis, bt: &SpectralBasis, mt: &TriM
 /// registered spheres refined together by the pipeline's ZoomOut (`zoomout_pair`, default options), then
 /// mean |d_S(a, b) - d_T(f(a), f(b))| over pairs of `samples` with `f` the refined forward vertex map (each
 /// side in units of sqrt(its area)). Returns (distortion, refined forward map).
+#[allow(clippy::too_many_arguments)]
 fn refined_distortion(r: &Registrar, bs: &SpectralBasis, bt: &SpectralBasis, ms: &TriMesh, mt: &TriMesh, ds: &[Vec<f64>], samples: &[usize], geo_t: &HeatGeodesics) -> (f64, Vec<usize>) {
     let f = refined_vertex_map(r.src_positions(), ms, r.tgt_positions(), mt, bs, bt, &ZoomOutOptions::default()).unwrap();
     (vertex_map_distortion(ds, samples, &f, geo_t, mt.area().sqrt()).unwrap(), f)

@@ -100,7 +100,7 @@ fn main() {
             let ga = cubecorr::eval::dijkstra_distances(&ma, &[e]).unwrap();
             let dj = |v: &[f64]| v.iter().zip(&ga).map(|(x, y)| (x - y).abs()).sum::<f64>() / n / sa;
             let hs: Vec<f64> = da[k].iter().map(|x| x * sa).collect();
-            println!("  dijkstra vs fm {:.4}, vs heat {:.4}; max dijkstra {:.4} fm {:.4} heat {:.4}", dj(&fa), dj(&hs), ga.iter().cloned().fold(0./0., f64::max)/sa, fa.iter().cloned().fold(0./0., f64::max)/sa, da[k].iter().cloned().fold(0./0., f64::max));
+            println!("  dijkstra vs fm {:.4}, vs heat {:.4}; max dijkstra {:.4} fm {:.4} heat {:.4}", dj(&fa), dj(&hs), ga.iter().cloned().fold(f64::NAN, f64::max)/sa, fa.iter().cloned().fold(f64::NAN, f64::max)/sa, da[k].iter().cloned().fold(f64::NAN, f64::max));
             println!("  fast marching: |fm_a - heat_a| {fm_heat:.4}, |fm_a - fm_b| {fm_pose:.4}; areas {:.4} {:.4}", ma.area(), mb.area());
             println!("  landmark {e}: mean |d_a - d_b| {diff:.4} (sqrt-area units), residual/variance {rel:.4}, std {:.3}; nearest target extremity {near:?}", var.sqrt());
         }

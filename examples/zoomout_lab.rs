@@ -42,6 +42,7 @@ fn lib_basis(mesh: &TriMesh, k: usize) -> SpectralBasis {
     SpectralBasis::new(solver.eigenpairs(), &m1, kind)
 }
 
+#[allow(clippy::too_many_arguments)]
 fn zoomout(phis: &[f64], ms: &[f64], ks: usize, phit: &[f64], kt: usize, map: &[usize], k0: usize, k1: usize, step: usize) -> Vec<usize> {
     let ns = map.len();
     let nt = phit.len() / kt;

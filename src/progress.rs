@@ -6,10 +6,13 @@
 
 use crate::{Error, Result};
 
+/// A progress callback: `(stage, fraction) -> keep_going`.
+pub type ProgressCallback<'a> = dyn Fn(&str, f64) -> bool + 'a;
+
 /// A progress sink with cancellation. `Progress::none()` ignores reports and never cancels.
 #[derive(Clone, Copy, Default)]
 pub struct Progress<'a> {
-    callback: Option<&'a (dyn Fn(&str, f64) -> bool + 'a)>,
+    callback: Option<&'a ProgressCallback<'a>>,
 }
 
 impl<'a> Progress<'a> {
@@ -19,7 +22,7 @@ impl<'a> Progress<'a> {
     }
 
     /// Wraps a callback `(stage, fraction) -> keep_going`.
-    pub fn new(callback: &'a (dyn Fn(&str, f64) -> bool + 'a)) -> Self {
+    pub fn new(callback: &'a ProgressCallback<'a>) -> Self {
         Self { callback: Some(callback) }
     }
 

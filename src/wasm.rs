@@ -342,8 +342,8 @@ impl Evaluation {
     /// Summary over all vertices, plus `border` over border vertices, as JSON.
     #[wasm_bindgen(js_name = summaryJson)]
     pub fn summary_json(&self) -> String {
-        let mut v = serde_json::to_value(&self.inner.all).unwrap_or_default();
-        v["border"] = serde_json::to_value(&self.inner.border).unwrap_or_default();
+        let mut v = serde_json::to_value(self.inner.all).unwrap_or_default();
+        v["border"] = serde_json::to_value(self.inner.border).unwrap_or_default();
         v["geodesics"] = self.inner.geodesics.into();
         v.to_string()
     }

@@ -223,16 +223,16 @@ fn correlation_matches_brute_force_rotation() {
     let b = 6;
     let f = random_real_coeffs(b, &mut rng);
     let g = random_real_coeffs(b, &mut rng);
-    let grid = so3_correlation_grid(&[f.clone()], &[g.clone()], &Progress::none()).unwrap();
+    let grid = so3_correlation_grid(std::slice::from_ref(&f), std::slice::from_ref(&g), &Progress::none()).unwrap();
     for t in 0..6 {
         let r = rng.rotation();
-        let c = correlation_at(&[f.clone()], &[g.clone()], r).unwrap();
+        let c = correlation_at(std::slice::from_ref(&f), std::slice::from_ref(&g), r).unwrap();
         let bf = brute_correlation(&f, &g, r);
         assert!((c - bf).abs() < 1e-10 * (1.0 + bf.abs()), "trial {t}: {c} vs brute force {bf}");
         // A grid point evaluated by the FFT equals the direct evaluation.
         let (a, j, cc) = ((rng.next_u64() % 12) as usize, (rng.next_u64() % 12) as usize, (rng.next_u64() % 12) as usize);
         let rg = grid.rotation(a, j, cc);
-        let direct = correlation_at(&[f.clone()], &[g.clone()], rg).unwrap();
+        let direct = correlation_at(std::slice::from_ref(&f), std::slice::from_ref(&g), rg).unwrap();
         let v = grid.values[grid.index(a, j, cc)];
         assert!((v - direct).abs() < 1e-10 * (1.0 + v.abs()), "grid {v} vs direct {direct}");
     }
@@ -272,7 +272,7 @@ fn correlation_matches_rotate_and_resample() {
         let rotated: Vec<Vec3> = sphere.iter().map(|p| r * *p).collect();
         let gr = coeffs_of_mesh(&rotated, &faces, &sq, b, &opts);
         let direct = f.dot(&gr).re;
-        let wig = correlation_at(&[f.clone()], &[g.clone()], r).unwrap();
+        let wig = correlation_at(std::slice::from_ref(&f), std::slice::from_ref(&g), r).unwrap();
         println!("C(R): rotate-and-resample {direct:.6}, Wigner {wig:.6}");
         assert!((direct - wig).abs() < 5e-3, "resampled {direct} vs Wigner {wig}");
     }

@@ -213,6 +213,10 @@ pub fn untangle(
     Ok(report)
 }
 
+/// A candidate re-embedding of a patch: the drop in the mesh's inverted-face count, the new positions of the
+/// patch's interior vertices, and the patch's size in faces.
+type Reembedding = (isize, Vec<(usize, Vec3)>, usize);
+
 /// Grows a disk around `cluster` until its boundary is strictly convex in the gnomonic chart, re-embeds
 /// it, and returns its face count if the result is free of inversions (positions unchanged otherwise).
 #[allow(clippy::too_many_arguments)]
@@ -232,7 +236,7 @@ fn repair_cluster(
     patch.iter().for_each(|&t| in_patch[t] = true);
     let clear = |patch: &[usize], in_patch: &mut [bool]| patch.iter().for_each(|&t| in_patch[t] = false);
     let mut result = None;
-    let mut best: Option<(isize, Vec<(usize, Vec3)>, usize)> = None;
+    let mut best: Option<Reembedding> = None;
     // Vertices whose faces join the patch at the next growth: all patch vertices (a full ring), or only
     // the reflex boundary vertices of the last chart (growing where the boundary is concave).
     let mut reflex: Vec<usize> = Vec::new();
@@ -369,9 +373,9 @@ fn repair_cluster(
             best = None;
             break;
         }
-               // Remember the re-embedding that lowers the global count the most (used if no ring succeeds).
+        // Remember the re-embedding that lowers the global count the most (used if no ring succeeds).
         let gain = before as isize - after as isize;
-        if gain > 0 && best.as_ref().map_or(true, |b: &(isize, Vec<(usize, Vec3)>, usize)| gain > b.0) {
+        if gain > 0 && best.as_ref().is_none_or(|b: &Reembedding| gain > b.0) {
             best = Some((gain, interior.iter().map(|&v| (v, positions[v])).collect(), patch.len()));
         }
         for (li, &v) in interior.iter().enumerate() {
