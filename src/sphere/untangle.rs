@@ -213,7 +213,7 @@ pub fn untangle(
     Ok(report)
 }
 
-/// A candidate re-embedding of a patch: the drop in the mesh's inverted-face count, the new positions of the
+/// A candidate re-embedding of a patch: the drop in its inverted-face count, the new positions of the
 /// patch's interior vertices, and the patch's size in faces.
 type Reembedding = (isize, Vec<(usize, Vec3)>, usize);
 
