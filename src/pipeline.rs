@@ -304,10 +304,18 @@ pub struct MatchOptions {
 }
 
 /// The default of [`MatchOptions::selection_zoomout`]: one pass of 20 ... 100 eigenfunctions by 10, every
-/// search exact, anchor weight 5 (the refinement the selection was measured with, docs/registration.md
-/// sections 11-16).
+/// search exact and by the forward residual alone, anchor weight 5 (the refinement the selection was
+/// measured with, docs/registration.md sections 11-16; the symmetric search of section 35 was not measured
+/// in the selection).
 pub fn selection_zoomout_default() -> ZoomOutOptions {
-    ZoomOutOptions { k_end: 100, step: 10, descent_from: usize::MAX, reanchor_passes: 0, ..ZoomOutOptions::default() }
+    ZoomOutOptions {
+        k_end: 100,
+        step: 10,
+        descent_from: usize::MAX,
+        reanchor_passes: 0,
+        symmetric_search: false,
+        ..ZoomOutOptions::default()
+    }
 }
 
 /// How the dense maps are refined after the registration.

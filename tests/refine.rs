@@ -223,7 +223,20 @@ fn extrapolated_anchors_walk_further_in_as_many_passes() {
     // number of passes than anchoring each pass where the previous one ended
     let TurnedAnchors { mesh, basis: b, unit, turned, forward, backward } = turned_anchors();
     let anchors = cubecorr::refine::Anchors { source: &turned, target: &unit.positions };
-    let firm = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 60.0, reanchor_weight: 60.0, reanchor_last_weight: 60.0, reanchor_passes: 5, ..ZoomOutOptions::default() };
+    // by the forward residual alone: the symmetric search (the default) goes further in each pass here, so
+    // a full extrapolated step overshoots (measured at weight 42.4, the same anchors relative to the spectral
+    // term: 0.0019 without the extrapolation, 0.0041 with it; at weight 30, 0.0018 and 0.0012)
+    let firm = ZoomOutOptions {
+        k_start: 10,
+        k_end: 60,
+        step: 10,
+        anchor_weight: 60.0,
+        reanchor_weight: 60.0,
+        reanchor_last_weight: 60.0,
+        reanchor_passes: 5,
+        symmetric_search: false,
+        ..ZoomOutOptions::default()
+    };
     let p = Progress::none();
     let error = |beta: f64| {
         let (f, bw) = zoomout_pair(&b, &b, &forward, &backward, Some(anchors), &ZoomOutOptions { reanchor_extrapolation: beta, ..firm.clone() }, &p, "t").expect("pair");
@@ -331,4 +344,34 @@ fn refinement_improves_the_sample_pair() {
         assert!(refined.0 < 0.6 * means[0].0, "mean NGE (none, apart, together) {means:?}");
         assert!(refined.1 < means[0].1, "p99 NGE (none, apart, together) {means:?}");
     }
+}
+
+#[test]
+fn the_symmetric_search_brings_the_maps_nearer_to_each_others_inverse() {
+    // walk -> sit of the built-in sample (identity ground truth), the default refinement with its searches
+    // by both directions' residuals and by the forward residual alone, the same registration underneath:
+    // searched by both, the forward and backward maps are nearer to each other's inverse
+    let (a, b) = (sample("creature-walk").expect("sample"), sample("creature-sit").expect("sample"));
+    let base = MatchOptions { levels: vec![16, 32, 64], ..MatchOptions::default() };
+    assert!(base.zoomout.symmetric_search, "on by default");
+    let mut seen = Vec::new();
+    for symmetric_search in [false, true] {
+        let zoomout = ZoomOutOptions { symmetric_search, ..ZoomOutOptions::default() };
+        let r = run(&a, &b, &MatchOptions { zoomout, ..base.clone() }, &Progress::none()).expect("run");
+        let e = evaluate_forward(&b, &r.forward, &vec![false; a.vertex_count()], &GroundTruth::Identity, &Progress::none())
+            .expect("evaluate");
+        let bij = r.report.bijectivity;
+        println!(
+            "symmetric search {symmetric_search}: mean NGE {:.4} p99 {:.4}, round trip mean {:.4} max {:.4}, target vertices hit {:.3}",
+            e.all.mean, e.all.p99, bij.round_trip_mean, bij.round_trip_max, bij.target_vertices_hit
+        );
+        seen.push((e.all.mean, bij.round_trip_mean, bij.target_vertices_hit));
+    }
+    // measured: round trip 0.00061 -> 0.00049 sqrt(area), target vertices hit 0.974 -> 0.977; the mean NGE
+    // 0.0022 -> 0.0025, both under an eighth of the mean edge length (0.019 sqrt(area); the accuracy on real pairs:
+    // docs/registration.md section 35)
+    println!("target mean edge length {:.4} sqrt(area)", b.mean_edge_length() / b.area().sqrt());
+    let (plain, symmetric) = (seen[0], seen[1]);
+    assert!(symmetric.1 < 0.85 * plain.1, "round trip (forward residual, both) {seen:?}");
+    assert!(symmetric.2 > plain.2, "target vertices hit (forward residual, both) {seen:?}");
 }

@@ -153,6 +153,19 @@ pub struct ZoomOutOptions {
     /// by more than 0.002, 2 worse, accurate cat pairs drifting by about 0.001-0.003; at 1.5 and 2 accurate
     /// pairs drift more, cat-06 -> cat-05 0.0063 -> 0.0080 / 0.0082).
     pub reanchor_extrapolation: f64,
+    /// For a pair of maps refined together ([`zoomout_pair`] with [`ZoomOutOptions::bidirectional`]): search
+    /// by both directions' spectral residuals. Source vertex
+    /// `i` goes to the target vertex `j` that minimises the mean of `|Phi_S[i] C_ST - Phi_T[j]|^2` (the
+    /// forward residual, the only one of plain ZoomOut) and `|Phi_S[i] - Phi_T[j] C_TS|^2` (how far `i` is
+    /// from where the backward map's functional map sends `j`), plus the anchor term; target vertices
+    /// likewise with the roles swapped. Both embeddings are made every round anyway, so the cost is the
+    /// searches' longer distances. A candidate that the forward embedding alone finds near but whose own
+    /// coordinates the backward map would send elsewhere is passed over, so the maps are pulled towards
+    /// being each other's inverse (the bijectivity term of Ren, Melzi, Wonka, Ovsjanikov, "Discrete
+    /// Optimization for Shape Matching", SGP 2021). `false`: the forward residual alone (the twenty-eighth
+    /// session's refinement). Maps refined apart, and [`zoomout()`] (one map), have no backward embedding to
+    /// search by and ignore it. Default `true` (docs/registration.md section 35).
+    pub symmetric_search: bool,
 }
 
 impl Default for ZoomOutOptions {
@@ -170,6 +183,7 @@ impl Default for ZoomOutOptions {
             reanchor_weight: 5.0,
             reanchor_last_weight: 10.0,
             reanchor_extrapolation: 1.0,
+            symmetric_search: true,
         }
     }
 }
@@ -331,7 +345,7 @@ pub fn zoomout(
             drop(std::mem::take(&mut embedding));
             let c = functional_map(source, target, &current, k);
             embedding = embed(source, &c, k);
-            nearest_rows(target, looks, pass.weight, &embedding, k, k >= pass.descent_from, &mut current);
+            nearest_rows(target, looks, pass.weight, &embedding, None, k, k >= pass.descent_from, &mut current);
             done += 1;
             progress.report(stage, done as f64 / rounds as f64)?;
         }
@@ -439,8 +453,12 @@ pub fn zoomout_pair(
             }
             (fwd_embedding, bwd_embedding) = both(|| embed(source, &c_st, k), || embed(target, &c_ts, k));
             let descent = k >= pass.descent_from;
-            nearest_rows(target, fwd_looks, pass.weight, &fwd_embedding, k, descent, &mut fwd);
-            nearest_rows(source, bwd_looks, pass.weight, &bwd_embedding, k, descent, &mut bwd);
+            let (fwd_reverse, bwd_reverse) = match opts.symmetric_search && opts.bidirectional {
+                true => (Some(Reverse { from: source, embedding: &bwd_embedding }), Some(Reverse { from: target, embedding: &fwd_embedding })),
+                false => (None, None),
+            };
+            nearest_rows(target, fwd_looks, pass.weight, &fwd_embedding, fwd_reverse, k, descent, &mut fwd);
+            nearest_rows(source, bwd_looks, pass.weight, &bwd_embedding, bwd_reverse, k, descent, &mut bwd);
             done += 1;
             progress.report(stage, done as f64 / rounds as f64)?;
         }
@@ -559,15 +577,38 @@ fn changed_fraction(now: &[usize], before: &[usize]) -> f64 {
     now.iter().zip(before).filter(|(a, b)| a != b).count() as f64 / before.len().max(1) as f64
 }
 
+/// The second residual of a symmetric search ([`ZoomOutOptions::symmetric_search`]): the searching
+/// vertices' own spectral coordinates (`from`'s first `k`) against the other direction's embedding of each
+/// candidate (row-major `onto.n x k`, the `Phi C` of the map from `onto`).
+#[derive(Clone, Copy)]
+struct Reverse<'a> {
+    from: &'a SpectralBasis,
+    embedding: &'a [f64],
+}
+
 /// For every row `i` of `embedding` (row-major, `k` columns), the row of `onto`'s first `k` spectral
 /// coordinates nearest to it, extended by the anchor positions `(from, onto)` times `w` when given; `current`
-/// holds the previous answer (a start for the search) and receives the new one.
-fn nearest_rows(onto: &SpectralBasis, anchors: Option<(&[crate::math::Vec3], &[crate::math::Vec3])>, w: f64, embedding: &[f64], k: usize, descent: bool, current: &mut [usize]) {
+/// holds the previous answer (a start for the search) and receives the new one. With `reverse`, row `i` is
+/// extended by `reverse.from`'s coordinates of vertex `i` and `onto`'s row `j` by `reverse.embedding`'s row
+/// `j`, and the anchor weight by `sqrt 2`: the nearest row by the mean of the two spectral residuals plus the
+/// anchor term.
+#[allow(clippy::too_many_arguments)]
+fn nearest_rows(
+    onto: &SpectralBasis,
+    anchors: Option<(&[crate::math::Vec3], &[crate::math::Vec3])>,
+    w: f64,
+    embedding: &[f64],
+    reverse: Option<Reverse>,
+    k: usize,
+    descent: bool,
+    current: &mut [usize],
+) {
+    let w = if reverse.is_some() { w * std::f64::consts::SQRT_2 } else { w };
     if descent {
-        return descend_rows(onto, anchors, w, embedding, k, current);
+        return descend_rows(onto, anchors, w, embedding, reverse, k, current);
     }
     let extra = if anchors.is_some() { 3 } else { 0 };
-    let d = k + extra;
+    let d = k + extra + if reverse.is_some() { k } else { 0 };
     let mut points = Vec::with_capacity(onto.n * d);
     // the anchor coordinates first: a far candidate is then rejected at the distance's first early-exit
     // check, after the first group of 8 coordinates (squared_distance)
@@ -576,6 +617,9 @@ fn nearest_rows(onto: &SpectralBasis, anchors: Option<(&[crate::math::Vec3], &[c
             points.extend((w * a[v]).to_array());
         }
         points.extend_from_slice(onto.row(v, k));
+        if let Some(r) = reverse {
+            points.extend_from_slice(&r.embedding[v * k..(v + 1) * k]);
+        }
     }
     let tree = KdTree::new(&points, d);
     let query = |i: usize, t: &mut usize| {
@@ -584,6 +628,9 @@ fn nearest_rows(onto: &SpectralBasis, anchors: Option<(&[crate::math::Vec3], &[c
             q.extend((w * a[i]).to_array());
         }
         q.extend_from_slice(&embedding[i * k..(i + 1) * k]);
+        if let Some(r) = reverse {
+            q.extend_from_slice(r.from.row(i, k));
+        }
         if let Some((j, _)) = tree.nearest(&q, Some(*t)) {
             *t = j;
         }
@@ -591,8 +638,17 @@ fn nearest_rows(onto: &SpectralBasis, anchors: Option<(&[crate::math::Vec3], &[c
     each_query(current, query);
 }
 
-/// As [`nearest_rows`], by descent on `onto`'s mesh from `current` ([`ZoomOutOptions::descent_from`]).
-fn descend_rows(onto: &SpectralBasis, anchors: Option<(&[crate::math::Vec3], &[crate::math::Vec3])>, w: f64, embedding: &[f64], k: usize, current: &mut [usize]) {
+/// As [`nearest_rows`] (with `w` already scaled for `reverse`), by descent on `onto`'s mesh from `current`
+/// ([`ZoomOutOptions::descent_from`]).
+fn descend_rows(
+    onto: &SpectralBasis,
+    anchors: Option<(&[crate::math::Vec3], &[crate::math::Vec3])>,
+    w: f64,
+    embedding: &[f64],
+    reverse: Option<Reverse>,
+    k: usize,
+    current: &mut [usize],
+) {
     let w2 = w * w;
     let query = |i: usize, t: &mut usize| {
         let q = &embedding[i * k..(i + 1) * k];
@@ -602,7 +658,11 @@ fn descend_rows(onto: &SpectralBasis, anchors: Option<(&[crate::math::Vec3], &[c
                 Some((from, to)) => w2 * (from[i] - to[j]).length_squared(),
                 None => 0.0,
             };
-            squared_distance(q, onto.row(j, k), offset, bound)
+            let forward = squared_distance(q, onto.row(j, k), offset, bound);
+            match reverse {
+                Some(r) if forward <= bound => squared_distance(r.from.row(i, k), &r.embedding[j * k..(j + 1) * k], forward, bound),
+                _ => forward,
+            }
         };
         let (mut at, mut best) = (*t, dist(*t, f64::INFINITY));
         // the vertex the descent came from is farther than `at`: no need to look at it again
