@@ -293,7 +293,7 @@ pub struct MatchOptions {
     /// `zoomout` (at most 2000). Default [`ZoomOutOptions::default`]: 20 ... 200 eigenfunctions by 20,
     /// anchored on the registered spheres, the search a descent on the mesh from 60 on, then six passes
     /// anchored on the previous pass's maps, smoothed and extrapolated (docs/registration.md sections 17
-    /// and 19-23).
+    /// and 19-23), every search by both directions' spectral residuals (section 35).
     pub zoomout: ZoomOutOptions,
     /// Parameters of the ZoomOut refinement inside the candidate selection
     /// ([`SelectionCriterion::RefinedCurvature`], [`SelectionCriterion::ExtremitiesOrRefinedDistortion`]):
