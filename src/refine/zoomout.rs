@@ -345,7 +345,8 @@ pub fn zoomout(
             drop(std::mem::take(&mut embedding));
             let c = functional_map(source, target, &current, k);
             embedding = embed(source, &c, k);
-            nearest_rows(target, looks, pass.weight, &embedding, None, k, k >= pass.descent_from, &mut current);
+            let search = RowSearch { onto: target, anchors: looks, w: pass.weight, embedding: &embedding, reverse: None, k };
+            search.run(k >= pass.descent_from, &mut current);
             done += 1;
             progress.report(stage, done as f64 / rounds as f64)?;
         }
@@ -457,8 +458,8 @@ pub fn zoomout_pair(
                 true => (Some(Reverse { from: source, embedding: &bwd_embedding }), Some(Reverse { from: target, embedding: &fwd_embedding })),
                 false => (None, None),
             };
-            nearest_rows(target, fwd_looks, pass.weight, &fwd_embedding, fwd_reverse, k, descent, &mut fwd);
-            nearest_rows(source, bwd_looks, pass.weight, &bwd_embedding, bwd_reverse, k, descent, &mut bwd);
+            RowSearch { onto: target, anchors: fwd_looks, w: pass.weight, embedding: &fwd_embedding, reverse: fwd_reverse, k }.run(descent, &mut fwd);
+            RowSearch { onto: source, anchors: bwd_looks, w: pass.weight, embedding: &bwd_embedding, reverse: bwd_reverse, k }.run(descent, &mut bwd);
             done += 1;
             progress.report(stage, done as f64 / rounds as f64)?;
         }
@@ -586,106 +587,107 @@ struct Reverse<'a> {
     embedding: &'a [f64],
 }
 
-/// For every row `i` of `embedding` (row-major, `k` columns), the row of `onto`'s first `k` spectral
-/// coordinates nearest to it, extended by the anchor positions `(from, onto)` times `w` when given; `current`
-/// holds the previous answer (a start for the search) and receives the new one. With `reverse`, row `i` is
-/// extended by `reverse.from`'s coordinates of vertex `i` and `onto`'s row `j` by `reverse.embedding`'s row
-/// `j`, and the anchor weight by `sqrt 2`: the nearest row by the mean of the two spectral residuals plus the
-/// anchor term.
-#[allow(clippy::too_many_arguments)]
-fn nearest_rows(
-    onto: &SpectralBasis,
-    anchors: Option<(&[crate::math::Vec3], &[crate::math::Vec3])>,
+/// One map's search in one round: for every row `i` of `embedding` (row-major, `k` columns), the row of
+/// `onto`'s first `k` spectral coordinates nearest to it, extended by the anchor positions `(from, onto)`
+/// times `w` when given. With `reverse`, row `i` is extended by `reverse.from`'s coordinates of vertex `i`
+/// and `onto`'s row `j` by `reverse.embedding`'s row `j`, and the anchor weight by `sqrt 2`: the nearest row
+/// by the mean of the two spectral residuals plus the anchor term.
+struct RowSearch<'a> {
+    onto: &'a SpectralBasis,
+    anchors: Option<(&'a [crate::math::Vec3], &'a [crate::math::Vec3])>,
     w: f64,
-    embedding: &[f64],
-    reverse: Option<Reverse>,
+    embedding: &'a [f64],
+    reverse: Option<Reverse<'a>>,
     k: usize,
-    descent: bool,
-    current: &mut [usize],
-) {
-    let w = if reverse.is_some() { w * std::f64::consts::SQRT_2 } else { w };
-    if descent {
-        return descend_rows(onto, anchors, w, embedding, reverse, k, current);
-    }
-    let extra = if anchors.is_some() { 3 } else { 0 };
-    let d = k + extra + if reverse.is_some() { k } else { 0 };
-    let mut points = Vec::with_capacity(onto.n * d);
-    // the anchor coordinates first: a far candidate is then rejected at the distance's first early-exit
-    // check, after the first group of 8 coordinates (squared_distance)
-    for v in 0..onto.n {
-        if let Some((_, a)) = anchors {
-            points.extend((w * a[v]).to_array());
-        }
-        points.extend_from_slice(onto.row(v, k));
-        if let Some(r) = reverse {
-            points.extend_from_slice(&r.embedding[v * k..(v + 1) * k]);
-        }
-    }
-    let tree = KdTree::new(&points, d);
-    let query = |i: usize, t: &mut usize| {
-        let mut q = Vec::with_capacity(d);
-        if let Some((a, _)) = anchors {
-            q.extend((w * a[i]).to_array());
-        }
-        q.extend_from_slice(&embedding[i * k..(i + 1) * k]);
-        if let Some(r) = reverse {
-            q.extend_from_slice(r.from.row(i, k));
-        }
-        if let Some((j, _)) = tree.nearest(&q, Some(*t)) {
-            *t = j;
-        }
-    };
-    each_query(current, query);
 }
 
-/// As [`nearest_rows`] (with `w` already scaled for `reverse`), by descent on `onto`'s mesh from `current`
-/// ([`ZoomOutOptions::descent_from`]).
-fn descend_rows(
-    onto: &SpectralBasis,
-    anchors: Option<(&[crate::math::Vec3], &[crate::math::Vec3])>,
-    w: f64,
-    embedding: &[f64],
-    reverse: Option<Reverse>,
-    k: usize,
-    current: &mut [usize],
-) {
-    let w2 = w * w;
-    let query = |i: usize, t: &mut usize| {
-        let q = &embedding[i * k..(i + 1) * k];
-        // `offset + |q - row j|^2`, stopping once above `bound` (a rejected neighbour)
-        let dist = |j: usize, bound: f64| {
-            let offset = match anchors {
-                Some((from, to)) => w2 * (from[i] - to[j]).length_squared(),
-                None => 0.0,
-            };
-            let forward = squared_distance(q, onto.row(j, k), offset, bound);
-            match reverse {
-                Some(r) if forward <= bound => squared_distance(r.from.row(i, k), &r.embedding[j * k..(j + 1) * k], forward, bound),
-                _ => forward,
+impl RowSearch<'_> {
+    /// Runs the search, exact or (`descent`) by descent on `onto`'s mesh ([`ZoomOutOptions::descent_from`]);
+    /// `current` holds the previous answer (a start for the search) and receives the new one.
+    fn run(&self, descent: bool, current: &mut [usize]) {
+        let w = if self.reverse.is_some() { self.w * std::f64::consts::SQRT_2 } else { self.w };
+        if descent {
+            self.descend(w, current)
+        } else {
+            self.exact(w, current)
+        }
+    }
+
+    /// The exact search (a k-d tree over `onto`'s extended rows), anchor weight `w`.
+    fn exact(&self, w: f64, current: &mut [usize]) {
+        let &Self { onto, anchors, embedding, reverse, k, .. } = self;
+        let extra = if anchors.is_some() { 3 } else { 0 };
+        let d = k + extra + if reverse.is_some() { k } else { 0 };
+        let mut points = Vec::with_capacity(onto.n * d);
+        // the anchor coordinates first: a far candidate is then rejected at the distance's first early-exit
+        // check, after the first group of 8 coordinates (squared_distance)
+        for v in 0..onto.n {
+            if let Some((_, a)) = anchors {
+                points.extend((w * a[v]).to_array());
+            }
+            points.extend_from_slice(onto.row(v, k));
+            if let Some(r) = reverse {
+                points.extend_from_slice(&r.embedding[v * k..(v + 1) * k]);
+            }
+        }
+        let tree = KdTree::new(&points, d);
+        let query = |i: usize, t: &mut usize| {
+            let mut q = Vec::with_capacity(d);
+            if let Some((a, _)) = anchors {
+                q.extend((w * a[i]).to_array());
+            }
+            q.extend_from_slice(&embedding[i * k..(i + 1) * k]);
+            if let Some(r) = reverse {
+                q.extend_from_slice(r.from.row(i, k));
+            }
+            if let Some((j, _)) = tree.nearest(&q, Some(*t)) {
+                *t = j;
             }
         };
-        let (mut at, mut best) = (*t, dist(*t, f64::INFINITY));
-        // the vertex the descent came from is farther than `at`: no need to look at it again
-        let mut came_from = usize::MAX;
-        loop {
-            let mut next = at;
-            for &j in &onto.neighbours[at] {
-                if j == came_from {
-                    continue;
+        each_query(current, query);
+    }
+
+    /// The descent from `current` on `onto`'s mesh, anchor weight `w`.
+    fn descend(&self, w: f64, current: &mut [usize]) {
+        let &Self { onto, anchors, embedding, reverse, k, .. } = self;
+        let w2 = w * w;
+        let query = |i: usize, t: &mut usize| {
+            let q = &embedding[i * k..(i + 1) * k];
+            // `offset + |q - row j|^2`, stopping once above `bound` (a rejected neighbour)
+            let dist = |j: usize, bound: f64| {
+                let offset = match anchors {
+                    Some((from, to)) => w2 * (from[i] - to[j]).length_squared(),
+                    None => 0.0,
+                };
+                let forward = squared_distance(q, onto.row(j, k), offset, bound);
+                match reverse {
+                    Some(r) if forward <= bound => squared_distance(r.from.row(i, k), &r.embedding[j * k..(j + 1) * k], forward, bound),
+                    _ => forward,
                 }
-                let d = dist(j, best);
-                if d < best {
-                    (next, best) = (j, d);
+            };
+            let (mut at, mut best) = (*t, dist(*t, f64::INFINITY));
+            // the vertex the descent came from is farther than `at`: no need to look at it again
+            let mut came_from = usize::MAX;
+            loop {
+                let mut next = at;
+                for &j in &onto.neighbours[at] {
+                    if j == came_from {
+                        continue;
+                    }
+                    let d = dist(j, best);
+                    if d < best {
+                        (next, best) = (j, d);
+                    }
                 }
+                if next == at {
+                    break;
+                }
+                (came_from, at) = (at, next);
             }
-            if next == at {
-                break;
-            }
-            (came_from, at) = (at, next);
-        }
-        *t = at;
-    };
-    each_query(current, query);
+            *t = at;
+        };
+        each_query(current, query);
+    }
 }
 
 /// `C = Phi_S[:, :k]^T M_S Pi Phi_T[:, :k]`, row-major `k x k` (a dense product, faer, sequential so that
