@@ -267,16 +267,19 @@ pub struct MatchOptions {
     /// (docs/registration.md section 25).
     pub reregister_curvature_rise: Option<f64>,
     /// Largest fall of the HKS agreement through the maps (correlation units, finite, >= 0) with which
-    /// [`MatchOptions::reregister_curvature_rise`] keeps re-registered maps. Default **0.02** (section 25:
-    /// the kept ones fell by at most 0.004, the wrong placements by 0.16 and more).
+    /// [`MatchOptions::reregister_curvature_rise`] keeps re-registered maps. Default **0.01**
+    /// (docs/registration.md section 25: the kept ones fell by at most 0.004, the wrong placements by 0.16
+    /// and more; section 36: at 0.02 Sumner lion-05 -> lion-04 kept maps whose HKS agreement fell by
+    /// 0.0189, mean NGE 0.0328 -> 0.0237 but p99 0.114 -> 0.247, a patch sent astray; every other kept
+    /// fall over the 144 Sumner pairs and 52 TOSCA test pairs was at most 0.0021).
     pub reregister_hks_tolerance: f64,
     /// Largest fall of the HKS agreement through the maps (correlation units, finite, >= 0) with which a
     /// shorter round trip keeps re-registered maps (`None`: a shorter round trip keeps them whatever their
     /// HKS agreement, the nineteenth session's rule). A start from halfway can end with a round trip a
     /// little shorter and a part sent to the wrong place: Sumner lion-07 -> lion-06, round trip 0.0127 ->
     /// 0.0123, HKS agreement 0.960 -> 0.831, curvature agreement 0.581 -> 0.532, mean NGE 0.0360 -> 0.0391
-    /// and p99 0.119 -> 0.261. Default **0.02**, the same bound as
-    /// [`MatchOptions::reregister_hks_tolerance`] (docs/registration.md section 27).
+    /// and p99 0.119 -> 0.261. Default **0.02**, the bound [`MatchOptions::reregister_hks_tolerance`] had
+    /// until section 36 (docs/registration.md section 27).
     pub reregister_round_trip_hks_tolerance: Option<f64>,
     /// Where each re-registration round starts, as fractions of the way from the kept rotation to the
     /// rotation the refined maps imply (each in `(0, 1]`, distinct, 1 ..= [`MAX_REREGISTER_STEPS`] of
@@ -373,7 +376,7 @@ impl Default for MatchOptions {
             reregister_gate: Some(5.0),
             reregister_rounds: 3,
             reregister_curvature_rise: Some(0.005),
-            reregister_hks_tolerance: 0.02,
+            reregister_hks_tolerance: 0.01,
             reregister_round_trip_hks_tolerance: Some(0.02),
             reregister_steps: vec![1.0, 0.5],
             zoomout: ZoomOutOptions::default(),

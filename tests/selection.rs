@@ -11,7 +11,8 @@
 //! (`MatchOptions::half_turns`, section 15) mend it, and their gate (section 16) registers none on cat0 ->
 //! cat1. michael11 -> michael16 needs a quarter turn (`MatchOptions::quarter_turns`, off by default, section
 //! 29), which the refined distortion witnesses; on cat10 -> cat9 it does not, and the quarter turn the
-//! curvature prefers is refused. Run:
+//! curvature prefers is refused. On Sumner lion-05 -> lion-04 the re-registration's curvature agreement
+//! prefers maps whose HKS agreement fell past its bound, and they are refused (section 36). Run:
 //! `cargo test --test selection -- --nocapture`.
 
 use std::path::PathBuf;
@@ -353,6 +354,30 @@ fn the_rotation_polish_keeps_a_rotation_whose_full_registration_fits_better() {
     assert!(polished_fine >= kept_fine && p.degrees == 0.0, "{p:?}");
     assert_eq!(polished.report.rotation, plain.report.rotation);
     assert_eq!(polished.forward_vertices, plain.forward_vertices, "the kept rotation's map differs from the plain run's");
+}
+
+#[test]
+fn the_curvature_agreement_keeps_no_maps_whose_hks_agreement_fell_by_more_than_its_bound() {
+    // Sumner lion-05 -> lion-04 (identity ground truth): the start from halfway raises the curvature
+    // agreement by about 0.16 while the HKS agreement falls by 0.0189. Under the old bound of 0.02 those
+    // maps were kept: mean NGE 0.0237 but p99 0.247, a patch sent astray; refused, the first maps stay
+    // (measured 0.0328, p99 0.114; docs/registration.md section 36)
+    let Some((src, tgt)) = sumner_pair("lion-05", "lion-04") else { return };
+    let options = MatchOptions::default();
+    let (rise, bound) = (options.reregister_curvature_rise.expect("on by default"), options.reregister_hks_tolerance);
+    let r = run(&src, &tgt, &options, &Progress::none()).expect("match");
+    let e = evaluate_forward(&tgt, &r.forward, &vec![false; r.forward.len()], &GroundTruth::Identity, &Progress::none()).expect("evaluate");
+    let round = r.report.reregistration.first().expect("lion-05 -> lion-04 is over the re-registration gate");
+    let (old, _) = round.agreements.expect("agreements of a re-registered round");
+    println!("lion-05 -> lion-04: mean NGE {:.4}, p99 {:.4}; trials {:?}", e.all.mean, e.all.p99, round.trials);
+    // the pair still exercises the bound: a start the curvature prefers clearly, whose HKS agreement fell
+    // by more than the bound but by less than the old one
+    let fall = |t: &cubecorr::pipeline::ReregistrationTrial| old.hks - t.agreement.hks;
+    let between = round.trials.iter().find(|t| t.agreement.curvature - old.curvature > rise && fall(t) > bound && fall(t) <= 0.02);
+    let refused = between.expect("no start raises the curvature agreement with the HKS agreement falling by 0.01-0.02");
+    assert!(!refused.passes && !refused.kept, "{refused:?}");
+    assert!(e.all.p99 < 0.15, "p99 NGE {} (the maps the curvature agreement prefers were kept?)", e.all.p99);
+    assert!(e.all.mean < 0.04, "mean NGE {}", e.all.mean);
 }
 
 /// `m` turned by `angle` radians about `axis`, scaled by `scale` and shifted by `shift`.
