@@ -271,7 +271,7 @@ pub struct MatchOptions {
     /// (docs/registration.md section 25: the kept ones fell by at most 0.004, the wrong placements by 0.16
     /// and more; section 36: at 0.02 Sumner lion-05 -> lion-04 kept maps whose HKS agreement fell by
     /// 0.0189, mean NGE 0.0328 -> 0.0237 but p99 0.114 -> 0.247, a patch sent astray; every other kept
-    /// fall over the 144 Sumner pairs and 52 TOSCA test pairs was at most 0.0021).
+    /// fall over the 144 Sumner pairs and the 273 TOSCA test pairs was at most 0.0021).
     pub reregister_hks_tolerance: f64,
     /// Largest fall of the HKS agreement through the maps (correlation units, finite, >= 0) with which a
     /// shorter round trip keeps re-registered maps (`None`: a shorter round trip keeps them whatever their
