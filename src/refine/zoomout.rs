@@ -666,12 +666,16 @@ impl RowSearch<'_> {
                 }
             };
             let (mut at, mut best) = (*t, dist(*t, f64::INFINITY));
-            // the vertex the descent came from is farther than `at`: no need to look at it again
-            let mut came_from = usize::MAX;
+            // Every vertex looked at so far and not moved to (or moved away from) is at least as far as
+            // `best`, which only falls: it cannot win a later comparison (`d < best`), so it is not looked at
+            // again. The same answer as looking again, with fewer rows loaded: consecutive vertices of a
+            // descent share two neighbours on a triangle mesh. Once the list is full, the vertices past it
+            // are looked at again (still the same answer).
+            let mut seen = SeenVertices::new(at);
             loop {
                 let mut next = at;
                 for &j in &onto.neighbours[at] {
-                    if j == came_from {
+                    if !seen.insert(j) {
                         continue;
                     }
                     let d = dist(j, best);
@@ -682,11 +686,42 @@ impl RowSearch<'_> {
                 if next == at {
                     break;
                 }
-                (came_from, at) = (at, next);
+                at = next;
             }
             *t = at;
         };
         each_query(current, query);
+    }
+}
+
+/// The vertices one descent ([`RowSearch::descend`]) has looked at: a short list on the stack, as a descent
+/// moves a few edges and looks at a few dozen vertices at most.
+struct SeenVertices {
+    list: [usize; SeenVertices::CAPACITY],
+    len: usize,
+}
+
+impl SeenVertices {
+    /// Vertices remembered; past them [`SeenVertices::insert`] reports every vertex as new.
+    const CAPACITY: usize = 48;
+
+    /// A list holding `start`.
+    fn new(start: usize) -> Self {
+        let mut list = [0; Self::CAPACITY];
+        list[0] = start;
+        Self { list, len: 1 }
+    }
+
+    /// `false` when `v` is in the list; otherwise adds it while there is room and returns `true`.
+    fn insert(&mut self, v: usize) -> bool {
+        if self.list[..self.len].contains(&v) {
+            return false;
+        }
+        if self.len < Self::CAPACITY {
+            self.list[self.len] = v;
+            self.len += 1;
+        }
+        true
     }
 }
 
@@ -735,4 +770,104 @@ pub fn vertex_points(vertices: &[usize], mesh: &TriMesh) -> Vec<SurfacePoint> {
             None => SurfacePoint { face: 0, bary: [1.0, 0.0, 0.0] },
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::Vec3;
+
+    /// The descent as it was written before [`SeenVertices`]: every neighbour but the one it came from is
+    /// looked at in every step.
+    fn plain_descent(search: &RowSearch, w: f64, start: usize, i: usize) -> usize {
+        let (k, w2) = (search.k, w * w);
+        let dist = |j: usize, bound: f64| {
+            let offset = search.anchors.map_or(0.0, |(from, to)| w2 * (from[i] - to[j]).length_squared());
+            let forward = squared_distance(&search.embedding[i * k..(i + 1) * k], search.onto.row(j, k), offset, bound);
+            match search.reverse {
+                Some(r) if forward <= bound => squared_distance(r.from.row(i, k), &r.embedding[j * k..(j + 1) * k], forward, bound),
+                _ => forward,
+            }
+        };
+        let (mut at, mut best, mut came_from) = (start, dist(start, f64::INFINITY), usize::MAX);
+        loop {
+            let mut next = at;
+            for &j in &search.onto.neighbours[at] {
+                if j != came_from {
+                    let d = dist(j, best);
+                    if d < best {
+                        (next, best) = (j, d);
+                    }
+                }
+            }
+            if next == at {
+                return at;
+            }
+            (came_from, at) = (at, next);
+        }
+    }
+
+    #[test]
+    fn the_descent_that_skips_seen_vertices_ends_where_the_plain_descent_ends() {
+        // smooth coordinates on a sphere (long descents from far starts, some past the list's capacity),
+        // with anchors and the reverse residual; every end vertex must be the plain descent's
+        let mesh = crate::mesh::generate::icosphere(4);
+        let n = mesh.vertex_count();
+        let k = 12;
+        let coords = |p: Vec3, turn: f64| -> Vec<f64> {
+            let q = Vec3::new(p.x * turn.cos() - p.y * turn.sin(), p.x * turn.sin() + p.y * turn.cos(), p.z);
+            (0..k).map(|c| match c % 4 { 0 => q.x, 1 => q.y, 2 => q.z, _ => q.x * q.y } * (1.0 + c as f64 / 4.0)).collect()
+        };
+        let basis = |turn: f64| SpectralBasis {
+            n,
+            k,
+            rows: mesh.positions.iter().flat_map(|&p| coords(p, turn)).collect(),
+            mass_rows: vec![0.0; n * k],
+            neighbours: mesh.vertex_neighbours(),
+        };
+        let (onto, from) = (basis(0.0), basis(0.3));
+        let embedding: Vec<f64> = mesh.positions.iter().flat_map(|&p| coords(p, 0.25)).collect();
+        let reverse_embedding: Vec<f64> = mesh.positions.iter().flat_map(|&p| coords(p, -0.28)).collect();
+        let anchors: Vec<Vec3> = mesh.positions.iter().map(|&p| p * 0.9).collect();
+        let mut state = 0x9e3779b97f4a7c15u64;
+        let starts: Vec<usize> = (0..n)
+            .map(|_| {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                (state % n as u64) as usize
+            })
+            .collect();
+        for (with_anchors, with_reverse) in [(false, false), (true, false), (false, true), (true, true)] {
+            let search = RowSearch {
+                onto: &onto,
+                anchors: with_anchors.then_some((&anchors[..], &mesh.positions[..])),
+                w: 0.5,
+                embedding: &embedding,
+                reverse: with_reverse.then_some(Reverse { from: &from, embedding: &reverse_embedding }),
+                k,
+            };
+            let mut ends = starts.clone();
+            search.run(true, &mut ends);
+            let w = if with_reverse { 0.5 * std::f64::consts::SQRT_2 } else { 0.5 };
+            let moved = ends.iter().zip(&starts).filter(|(a, b)| a != b).count();
+            assert!(moved > n / 2, "the starts should be far from the ends: {moved} of {n} moved");
+            for (i, (&end, &start)) in ends.iter().zip(&starts).enumerate() {
+                assert_eq!(end, plain_descent(&search, w, start, i), "vertex {i} (anchors {with_anchors}, reverse {with_reverse})");
+            }
+        }
+    }
+
+    #[test]
+    fn the_seen_list_reports_repeats_until_it_is_full() {
+        let mut seen = SeenVertices::new(7);
+        assert!(!seen.insert(7));
+        assert!(seen.insert(3) && !seen.insert(3));
+        for v in 100..100 + SeenVertices::CAPACITY {
+            assert!(seen.insert(v));
+        }
+        // past the capacity nothing more is remembered: the vertex comes back as new
+        assert!(seen.insert(100 + SeenVertices::CAPACITY));
+        assert!(!seen.insert(100) && !seen.insert(3));
+    }
 }
