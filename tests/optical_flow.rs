@@ -520,3 +520,23 @@ fn sweep_choices() {
 fn pick_init(c: &Case, idx: &[usize]) -> Vec<f64> {
     idx.iter().map(|&i| c.src.0[i].angle_between(c.truth[i])).collect()
 }
+
+#[test]
+fn the_locator_built_in_parallel_is_the_one_built_on_one_thread() {
+    // a jittered fine icosphere (triangles in many bins, crossing cube edges) and a coarse one (triangles
+    // wider than the 0.25 rad of the binned ones): the same bins, lists and wide triangles, so every query
+    // gives the same triangle
+    let mut rng = Rng(7);
+    for subdiv in [1, 4] {
+        let (mut p, f) = icosphere(subdiv);
+        for q in p.iter_mut() {
+            *q = (*q + rng.dir() * 0.01).normalize();
+        }
+        let (one, many) = (DirectionLocator::new(&p, &f), DirectionLocator::new_parallel(&p, &f));
+        assert_eq!(one, many, "subdivision {subdiv}");
+        for _ in 0..200 {
+            let d = rng.dir();
+            assert_eq!(one.locate(&p, &f, d), many.locate(&p, &f, d));
+        }
+    }
+}

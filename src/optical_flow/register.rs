@@ -362,7 +362,7 @@ fn residual(src_pos: &[Vec3], src_vals: &[Vec<f64>], tgt: &MeshSampler, offset: 
         }
     };
     // built here, before the threads need it
-    tgt.locator();
+    tgt.build_locator_in_parallel();
     let mut terms = vec![0.0f64; src_pos.len() * nk];
     #[cfg(all(feature = "parallel", not(target_arch = "wasm32")))]
     {
@@ -496,11 +496,19 @@ impl<'a> Registrar<'a> {
 
     /// The current symmetric residual: the mean of the source-against-target and target-against-source
     /// residuals (normalised channels, squared units).
+    /// The two halves are computed natively side by side (each alone, so the same value).
     pub fn symmetric_residual(&self) -> f64 {
-        let tgt = MeshSampler::new(&self.tgt_pos, self.tgt_faces, self.tgt_channels, &self.offset, &self.scale);
-        let src = MeshSampler::new(&self.src_pos, self.src_faces, self.src_channels, &self.offset, &self.scale);
-        0.5 * (residual(&self.src_pos, self.src_channels, &tgt, &self.offset, &self.scale)
-            + residual(&self.tgt_pos, self.tgt_channels, &src, &self.offset, &self.scale))
+        let (forward, backward) = crate::parallel::both(
+            || {
+                let tgt = MeshSampler::new(&self.tgt_pos, self.tgt_faces, self.tgt_channels, &self.offset, &self.scale);
+                residual(&self.src_pos, self.src_channels, &tgt, &self.offset, &self.scale)
+            },
+            || {
+                let src = MeshSampler::new(&self.src_pos, self.src_faces, self.src_channels, &self.offset, &self.scale);
+                residual(&self.tgt_pos, self.tgt_channels, &src, &self.offset, &self.scale)
+            },
+        );
+        0.5 * (forward + backward)
     }
 
     /// The grid, channel weights and solve settings of level `li`.
@@ -562,8 +570,11 @@ impl<'a> Registrar<'a> {
         let solves = self.opts.solves_per_level;
         progress.report("optical_flow", (li * solves + self.next_solve) as f64 / self.total_solves() as f64)?;
         let (grid, weights, settings) = self.level_setup(li);
-        let img0 = sample_grid(&grid, &MeshSampler::new(&self.src_pos, self.src_faces, self.src_channels, &self.offset, &self.scale));
-        let img1 = sample_grid(&grid, &MeshSampler::new(&self.tgt_pos, self.tgt_faces, self.tgt_channels, &self.offset, &self.scale));
+        // the two meshes are sampled independently: natively side by side
+        let (img0, img1) = crate::parallel::both(
+            || sample_grid(&grid, &MeshSampler::new(&self.src_pos, self.src_faces, self.src_channels, &self.offset, &self.scale)),
+            || sample_grid(&grid, &MeshSampler::new(&self.tgt_pos, self.tgt_faces, self.tgt_channels, &self.offset, &self.scale)),
+        );
         Ok(Some(FlowProblem { img0, img1, weights, settings }))
     }
 

@@ -11,7 +11,7 @@ use std::sync::OnceLock;
 /// overlaps; triangles wider than 0.25 rad (angular radius about their centroid) go into a list checked on
 /// every query. A query never misses: the triangle whose cone contains the direction is always among the
 /// candidates.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct DirectionLocator {
     bins: usize,
     offsets: Vec<u32>,
@@ -29,26 +29,45 @@ fn gnomonic(face: usize, d: Vec3) -> Option<(Real, Real)> {
 }
 
 impl DirectionLocator {
-    /// Builds the index. `positions`: #V (any radius, around the origin); `faces`: #F, valid indices.
+    /// Builds the index on the calling thread. `positions`: #V (any radius, around the origin); `faces`:
+    /// #F, valid indices.
     pub fn new(positions: &[Vec3], faces: &[[usize; 3]]) -> Self {
+        Self::build(positions, faces, false)
+    }
+
+    /// [`DirectionLocator::new`], the six cube faces' bins filled natively (feature `parallel`) on the thread
+    /// pool, each by its own pass over the triangles in file order: every bin lists its triangles in file
+    /// order either way, so the index, and every [`DirectionLocator::locate`], is the same. Not for a build
+    /// that threads may wait for (a lazily built one, [`MeshSampler::locator`]): a thread waiting for its
+    /// jobs may pick up another that waits for the same build.
+    pub fn new_parallel(positions: &[Vec3], faces: &[[usize; 3]]) -> Self {
+        Self::build(positions, faces, true)
+    }
+
+    fn build(positions: &[Vec3], faces: &[[usize; 3]], parallel: bool) -> Self {
         let bins = (((faces.len() as f64) / 6.0).sqrt().ceil() as usize).clamp(1, 256);
-        let ncell = 6 * bins * bins;
-        let mut cell_lists: Vec<Vec<u32>> = vec![Vec::new(); ncell];
-        let mut big = Vec::new();
-        let to_bin = |a: Real| (((a + 1.0) * 0.5 * bins as Real).floor() as i64).clamp(0, bins as i64 - 1) as usize;
-        for (fi, f) in faces.iter().enumerate() {
-            let p = [positions[f[0]].normalize_or_zero(), positions[f[1]].normalize_or_zero(), positions[f[2]].normalize_or_zero()];
+        let unit: Vec<Vec3> = positions.iter().map(|p| p.normalize_or_zero()).collect();
+        let corners = |f: &[usize; 3]| [unit[f[0]], unit[f[1]], unit[f[2]]];
+        // a triangle wider than 0.25 rad about its centroid (or around the origin) goes into `big`
+        let is_big = |p: &[Vec3; 3]| {
             let c = (p[0] + p[1] + p[2]).normalize_or_zero();
             let cos_r = p.iter().map(|q| q.dot(c)).fold(1.0, Real::min);
-            if c == Vec3::ZERO || cos_r < 0.25f64.cos() {
-                big.push(fi as u32);
-                continue;
-            }
-            for face in 0..6 {
+            c == Vec3::ZERO || cos_r < 0.25f64.cos()
+        };
+        let big: Vec<u32> = (0..faces.len() as u32).filter(|&fi| is_big(&corners(&faces[fi as usize]))).collect();
+        let to_bin = |a: Real| (((a + 1.0) * 0.5 * bins as Real).floor() as i64).clamp(0, bins as i64 - 1) as usize;
+        // the bins of one cube face: `bins x bins` lists of triangle indices, each in file order
+        let face_bins = |face: usize| -> Vec<Vec<u32>> {
+            let mut cell_lists: Vec<Vec<u32>> = vec![Vec::new(); bins * bins];
+            let mut next_big = big.iter().peekable();
+            for (fi, f) in faces.iter().enumerate() {
+                if next_big.next_if(|&&b| b as usize == fi).is_some() {
+                    continue;
+                }
                 let mut lo = [Real::INFINITY; 2];
                 let mut hi = [Real::NEG_INFINITY; 2];
                 let mut ok = true;
-                for q in &p {
+                for q in &corners(f) {
                     match gnomonic(face, *q) {
                         Some((a, b)) => {
                             lo[0] = lo[0].min(a);
@@ -65,15 +84,23 @@ impl DirectionLocator {
                 let eps = 1e-9;
                 for j in to_bin(lo[1] - eps)..=to_bin(hi[1] + eps) {
                     for i in to_bin(lo[0] - eps)..=to_bin(hi[0] + eps) {
-                        cell_lists[(face * bins + j) * bins + i].push(fi as u32);
+                        cell_lists[j * bins + i].push(fi as u32);
                     }
                 }
             }
+            cell_lists
+        };
+        let mut per_face: Vec<Vec<Vec<u32>>> = vec![Vec::new(); 6];
+        let fill = |face: usize, slot: &mut [Vec<Vec<u32>>]| slot[0] = face_bins(face);
+        if parallel {
+            crate::parallel::for_each_chunk(&mut per_face, 1, fill);
+        } else {
+            per_face.chunks_mut(1).enumerate().for_each(|(face, slot)| fill(face, slot));
         }
-        let mut offsets = Vec::with_capacity(ncell + 1);
+        let mut offsets = Vec::with_capacity(6 * bins * bins + 1);
         let mut items = Vec::new();
         offsets.push(0);
-        for l in &cell_lists {
+        for l in per_face.iter().flatten() {
             items.extend_from_slice(l);
             offsets.push(items.len() as u32);
         }
@@ -165,6 +192,12 @@ impl<'a> MeshSampler<'a> {
     /// so threads that wait for it cannot be asked to run it again).
     pub fn locator(&self) -> &DirectionLocator {
         self.locator.get_or_init(|| DirectionLocator::new(self.positions, self.faces))
+    }
+
+    /// Builds the point-location index now (if not built yet) with [`DirectionLocator::new_parallel`]: for a
+    /// caller about to query it from many threads, before any of them can wait for it.
+    pub fn build_locator_in_parallel(&self) {
+        self.locator.get_or_init(|| DirectionLocator::new_parallel(self.positions, self.faces));
     }
 
     /// Number of channels.
