@@ -495,8 +495,8 @@ impl<'a> Registrar<'a> {
     }
 
     /// The current symmetric residual: the mean of the source-against-target and target-against-source
-    /// residuals (normalised channels, squared units).
-    /// The two halves are computed natively side by side (each alone, so the same value).
+    /// residuals (normalised channels, squared units). The two halves are computed natively side by side
+    /// (each alone, so the same value).
     pub fn symmetric_residual(&self) -> f64 {
         let (forward, backward) = crate::parallel::both(
             || {

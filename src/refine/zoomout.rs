@@ -778,8 +778,8 @@ mod tests {
     use crate::math::Vec3;
 
     /// The descent as it was written before [`SeenVertices`]: every neighbour but the one it came from is
-    /// looked at in every step.
-    fn plain_descent(search: &RowSearch, w: f64, start: usize, i: usize) -> usize {
+    /// looked at in every step. Returns the end vertex and how many different vertices were looked at.
+    fn plain_descent(search: &RowSearch, w: f64, start: usize, i: usize) -> (usize, usize) {
         let (k, w2) = (search.k, w * w);
         let dist = |j: usize, bound: f64| {
             let offset = search.anchors.map_or(0.0, |(from, to)| w2 * (from[i] - to[j]).length_squared());
@@ -790,10 +790,12 @@ mod tests {
             }
         };
         let (mut at, mut best, mut came_from) = (start, dist(start, f64::INFINITY), usize::MAX);
+        let mut looked_at = std::collections::BTreeSet::from([start]);
         loop {
             let mut next = at;
             for &j in &search.onto.neighbours[at] {
                 if j != came_from {
+                    looked_at.insert(j);
                     let d = dist(j, best);
                     if d < best {
                         (next, best) = (j, d);
@@ -801,7 +803,7 @@ mod tests {
                 }
             }
             if next == at {
-                return at;
+                return (at, looked_at.len());
             }
             (came_from, at) = (at, next);
         }
@@ -809,8 +811,9 @@ mod tests {
 
     #[test]
     fn the_descent_that_skips_seen_vertices_ends_where_the_plain_descent_ends() {
-        // smooth coordinates on a sphere (long descents from far starts, some past the list's capacity),
-        // with anchors and the reverse residual; every end vertex must be the plain descent's
+        // smooth coordinates on a sphere (long descents from random starts, some looking at more vertices
+        // than the list holds), with anchors and the reverse residual; every end vertex must be the plain
+        // descent's
         let mesh = crate::mesh::generate::icosphere(4);
         let n = mesh.vertex_count();
         let k = 12;
@@ -852,9 +855,13 @@ mod tests {
             let w = if with_reverse { 0.5 * std::f64::consts::SQRT_2 } else { 0.5 };
             let moved = ends.iter().zip(&starts).filter(|(a, b)| a != b).count();
             assert!(moved > n / 2, "the starts should be far from the ends: {moved} of {n} moved");
+            let mut past_capacity = 0;
             for (i, (&end, &start)) in ends.iter().zip(&starts).enumerate() {
-                assert_eq!(end, plain_descent(&search, w, start, i), "vertex {i} (anchors {with_anchors}, reverse {with_reverse})");
+                let (plain_end, looked_at) = plain_descent(&search, w, start, i);
+                assert_eq!(end, plain_end, "vertex {i} (anchors {with_anchors}, reverse {with_reverse})");
+                past_capacity += usize::from(looked_at > SeenVertices::CAPACITY);
             }
+            assert!(past_capacity > 0, "no descent looked at more than {} vertices", SeenVertices::CAPACITY);
         }
     }
 
