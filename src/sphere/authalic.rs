@@ -118,24 +118,35 @@ struct Problem<'a> {
     alpha: Vec<Real>,
 }
 
-impl Problem<'_> {
-    /// Energy `sum alpha_T ln(r_T)^2`, infinite when a face is inverted or degenerate.
-    fn energy(&self, x: &[Vec3]) -> Real {
-        self.energy_and_spread(x).0
-    }
+/// What one energy evaluation knows of a face and the gradient needs again: `num = a.(b x c)`
+/// ([`orient`]), `den = 1 + a.b + b.c + c.a`, the spherical area `omega = 2 atan2(num, den)` and
+/// `l = ln(omega / 4 pi w_T)`. Kept so that the gradient at an accepted step does not evaluate the
+/// arctangent and logarithm of every face again (the same values).
+#[derive(Debug, Clone, Copy, Default)]
+struct FaceTerms {
+    num: Real,
+    den: Real,
+    omega: Real,
+    l: Real,
+}
 
-    /// (energy, unweighted standard deviation of `ln r_T` over faces = the reported area distortion).
-    fn energy_and_spread(&self, x: &[Vec3]) -> (Real, Real) {
+impl Problem<'_> {
+    /// (energy `sum alpha_T ln(r_T)^2`, unweighted standard deviation of `ln r_T` over faces = the reported
+    /// area distortion); both infinite when a face is inverted or degenerate. Writes each face's
+    /// [`FaceTerms`] into `terms` (#F), complete only when the energy is finite.
+    fn energy_and_spread(&self, x: &[Vec3], terms: &mut [FaceTerms]) -> (Real, Real) {
         let mut e = 0.0;
         let (mut s1, mut s2) = (0.0, 0.0);
-        for (t, f) in self.faces.iter().enumerate() {
+        for ((t, f), slot) in self.faces.iter().enumerate().zip(terms.iter_mut()) {
             let (a, b, c) = (x[f[0]], x[f[1]], x[f[2]]);
             let num = orient(a, b, c);
             if !(num > 0.0) {
                 return (Real::INFINITY, Real::INFINITY);
             }
-            let omega = 2.0 * num.atan2(1.0 + a.dot(b) + b.dot(c) + c.dot(a));
+            let den = 1.0 + a.dot(b) + b.dot(c) + c.dot(a);
+            let omega = 2.0 * num.atan2(den);
             let l = (omega / self.target[t]).ln();
+            *slot = FaceTerms { num, den, omega, l };
             e += self.alpha[t] * l * l;
             s1 += l;
             s2 += l * l;
@@ -145,16 +156,13 @@ impl Problem<'_> {
         (e, (s2 / nf - mean * mean).max(0.0).sqrt())
     }
 
-    /// Tangential Euclidean gradient, #V (written into `g`). Positions must be inversion-free.
-    fn gradient(&self, x: &[Vec3], g: &mut [Vec3]) {
+    /// Tangential Euclidean gradient, #V (written into `g`), at `x`, whose faces' `terms` (#F) the last
+    /// [`Problem::energy_and_spread`] of `x` wrote (with a finite energy: `x` is inversion-free).
+    fn gradient(&self, x: &[Vec3], terms: &[FaceTerms], g: &mut [Vec3]) {
         g.iter_mut().for_each(|v| *v = Vec3::ZERO);
-        for (t, f) in self.faces.iter().enumerate() {
+        for ((t, f), &FaceTerms { num, den, omega, l }) in self.faces.iter().enumerate().zip(terms) {
             let (a, b, c) = (x[f[0]], x[f[1]], x[f[2]]);
             let (ab, bc, ca) = (b - a, c - b, a - c);
-            let num = a.dot(ab.cross(-ca));
-            let den = 1.0 + a.dot(b) + b.dot(c) + c.dot(a);
-            let omega = 2.0 * num.atan2(den);
-            let l = (omega / self.target[t]).ln();
             // dE/dOmega = 2 alpha l / Omega; dOmega/dnum = 2 den / (num^2 + den^2), etc.
             let de = 2.0 * self.alpha[t] * l / omega;
             let k = de * 2.0 / (num * num + den * den);
@@ -230,7 +238,9 @@ pub fn authalic_evolution(
     };
     progress.report(progress_stage, 0.0)?;
     let un = super::untangle::untangle(positions, faces, original, opts.untangle_rings)?;
-    let mut energy = problem.energy(positions);
+    // each face's terms of the last energy evaluation, for the gradient at an accepted step
+    let mut terms = vec![FaceTerms::default(); nf];
+    let (mut energy, mut spread) = problem.energy_and_spread(positions, &mut terms);
     let mut report = AuthalicReport {
         energy_initial: energy,
         inverted_initial: un.inverted_initial,
@@ -258,9 +268,8 @@ pub fn authalic_evolution(
     let mut history: Vec<Real> = vec![energy];
     let refresh = opts.preconditioner_refresh.max(1);
     let mean_m = four_pi / n.max(1) as Real;
-    problem.gradient(positions, &mut g);
+    problem.gradient(positions, &terms, &mut g);
     let mut t_prev = Real::INFINITY;
-    let mut spread = problem.energy_and_spread(positions).1;
     for it in 0..opts.max_iterations {
         if energy < opts.energy_target || spread < opts.distortion_target {
             break;
@@ -355,10 +364,10 @@ pub fn authalic_evolution(
             for i in 0..n {
                 trial[i] = (positions[i] + t * dir[i]).normalize_or(positions[i]);
             }
-            let (e, sd) = problem.energy_and_spread(&trial);
+            let (e, sd) = problem.energy_and_spread(&trial, &mut terms);
             if e <= energy + 1e-4 * t * slope && e < energy {
                 spread = sd;
-                problem.gradient(&trial, &mut g_new);
+                problem.gradient(&trial, &terms, &mut g_new);
                 let mut s: Vec<Vec3> = (0..n).map(|i| trial[i] - positions[i]).collect();
                 let mut y: Vec<Vec3> = (0..n).map(|i| g_new[i] - g[i]).collect();
                 // Transport into the new tangent planes (projection).
