@@ -1,7 +1,9 @@
 //! Refinement of a dense map after the registration (beyond the base method): spectral upsampling of the
 //! vertex maps ([`zoomout()`] for one map, [`zoomout_pair()`] for a forward and backward pair; module
-//! [`mod@zoomout`]), with the exact high-dimensional nearest-neighbour search they need ([`kd_tree`]).
+//! [`mod@zoomout`]), with each round's functional map updated from the previous round's
+//! ([`functional_map`]) and the exact high-dimensional nearest-neighbour search they need ([`kd_tree`]).
 
+pub mod functional_map;
 pub mod kd_tree;
 pub mod squared_distance;
 pub mod zoomout;

@@ -5,7 +5,8 @@
 //! (`n_S x K`) and `Phi_T` (`n_T x K`), each `M`-orthonormal on its unit-area shape, one round at basis size
 //! `k`:
 //! 1. the functional map `C = Phi_S[:, :k]^T M_S Pi_T Phi_T[:, :k]` (`k x k`), where `Pi_T` is the 0/1
-//!    matrix of `T`: the least-squares transfer of target functions to the source;
+//!    matrix of `T`: the least-squares transfer of target functions to the source (updated from the
+//!    previous round's where the map changed, [`super::functional_map`]);
 //! 2. the new map: every source vertex `i` goes to the target vertex whose spectral coordinates
 //!    `Phi_T[j, :k]` are nearest to `Phi_S[i, :k] C` (exact nearest neighbour, [`super::kd_tree`]; from
 //!    [`ZoomOutOptions::descent_from`] on, a descent on the target mesh from the previous round's vertex).
@@ -34,6 +35,7 @@ use crate::operators::{mass_matrix, MassKind};
 use crate::progress::Progress;
 use crate::TriMesh;
 
+use super::functional_map::RoundFunctionalMap;
 use super::kd_tree::KdTree;
 use super::squared_distance::squared_distance;
 use crate::parallel::both;
@@ -329,6 +331,7 @@ pub fn zoomout(
     let rounds: usize = passes.iter().map(|p| p.sizes.len()).sum();
     let mut current = map.to_vec();
     let mut embedding = Vec::new();
+    let mut functional_map = None;
     let mut done = 0;
     // the source anchors of the previous pass (none: the given ones)
     let mut moved: Option<Vec<crate::math::Vec3>> = None;
@@ -343,8 +346,9 @@ pub fn zoomout(
         for &k in &pass.sizes {
             // the previous round's embedding is not needed any more: freed before this round's buffers are made
             drop(std::mem::take(&mut embedding));
-            let c = functional_map(source, target, &current, k);
-            embedding = embed(source, &c, k);
+            let c = RoundFunctionalMap::next(functional_map.take(), source, target, &current, k);
+            embedding = embed(source, c.matrix(), k);
+            functional_map = Some(c);
             let search = RowSearch { onto: target, anchors: looks, w: pass.weight, embedding: &embedding, reverse: None, k };
             search.run(k >= pass.descent_from, &mut current);
             done += 1;
@@ -418,6 +422,8 @@ pub fn zoomout_pair(
     let rounds: usize = passes.iter().map(|p| p.sizes.len()).sum();
     let (mut fwd, mut bwd) = (forward.to_vec(), backward.to_vec());
     let (mut fwd_embedding, mut bwd_embedding) = (Vec::new(), Vec::new());
+    // the last round's functional maps of each direction, before the mean, to update from
+    let (mut fwd_map, mut bwd_map) = (None, None);
     let mut done = 0;
     // the anchors of the previous pass, (source vertices', target vertices'); none: the given ones
     let mut moved: Option<(Vec<crate::math::Vec3>, Vec<crate::math::Vec3>)> = None;
@@ -441,7 +447,12 @@ pub fn zoomout_pair(
             // the previous round's embeddings (n x k each) are not needed any more: freed before this round's
             // gathered rows and embeddings are made, so that at most two such buffers live at once
             drop((std::mem::take(&mut fwd_embedding), std::mem::take(&mut bwd_embedding)));
-            let (mut c_st, mut c_ts) = both(|| functional_map(source, target, &fwd, k), || functional_map(target, source, &bwd, k));
+            let (st, ts) = both(
+                || RoundFunctionalMap::next(fwd_map.take(), source, target, &fwd, k),
+                || RoundFunctionalMap::next(bwd_map.take(), target, source, &bwd, k),
+            );
+            let (mut c_st, mut c_ts) = (st.matrix().to_vec(), ts.matrix().to_vec());
+            (fwd_map, bwd_map) = (Some(st), Some(ts));
             if opts.bidirectional {
                 // entry (r, q) of C_ST and entry (q, r) of C_TS both become their mean (each is read only here)
                 for r in 0..k {
@@ -723,20 +734,6 @@ impl SeenVertices {
         }
         true
     }
-}
-
-/// `C = Phi_S[:, :k]^T M_S Pi Phi_T[:, :k]`, row-major `k x k` (a dense product, faer, sequential so that
-/// the result does not depend on the thread count).
-fn functional_map(source: &SpectralBasis, target: &SpectralBasis, map: &[usize], k: usize) -> Vec<f64> {
-    let mut gathered = Vec::with_capacity(map.len() * k);
-    for &j in map {
-        gathered.extend_from_slice(target.row(j, k));
-    }
-    let a = MatRef::from_row_major_slice(&source.mass_rows, source.n, source.k).subcols(0, k);
-    let g = MatRef::from_row_major_slice(&gathered, map.len(), k);
-    let mut c = vec![0.0; k * k];
-    dense_product(MatMut::from_row_major_slice_mut(&mut c, k, k), Accum::Replace, a.transpose(), g, 1.0);
-    c
 }
 
 /// `Phi_S[:, :k] C`, row-major `n_S x k`.
