@@ -55,6 +55,9 @@ impl DirectionLocator {
             c == Vec3::ZERO || cos_r < 0.25f64.cos()
         };
         let big: Vec<u32> = (0..faces.len() as u32).filter(|&fi| is_big(&corners(&faces[fi as usize]))).collect();
+        // every vertex's gnomonic coordinates on every cube face, once per vertex rather than once per corner
+        // of every triangle and face (the same values)
+        let projected: Vec<[Option<(Real, Real)>; 6]> = unit.iter().map(|&q| std::array::from_fn(|face| gnomonic(face, q))).collect();
         let to_bin = |a: Real| (((a + 1.0) * 0.5 * bins as Real).floor() as i64).clamp(0, bins as i64 - 1) as usize;
         // the bins of one cube face: `bins x bins` lists of triangle indices, each in file order
         let face_bins = |face: usize| -> Vec<Vec<u32>> {
@@ -67,8 +70,8 @@ impl DirectionLocator {
                 let mut lo = [Real::INFINITY; 2];
                 let mut hi = [Real::NEG_INFINITY; 2];
                 let mut ok = true;
-                for q in &corners(f) {
-                    match gnomonic(face, *q) {
+                for &v in f {
+                    match projected[v][face] {
                         Some((a, b)) => {
                             lo[0] = lo[0].min(a);
                             lo[1] = lo[1].min(b);
@@ -240,13 +243,23 @@ impl MeshSampler<'_> {
             let a_of: Vec<Real> = (0..n).map(|i| cube.a_of_s(cube.coords_of_pixel(i as Real, 0.0).0)).collect();
             let mut best = vec![Real::NEG_INFINITY; npix];
             let px = |a: Real| cube.pixel_of_coords(cube.s_of_a(a), 0.0).0;
+            // each vertex's height over the face's plane and gnomonic coordinates, once per vertex rather than
+            // once per corner of every triangle (the same values; those of vertices at or behind the face's
+            // horizon are never read)
+            let projected: Vec<(Real, (Real, Real))> = self
+                .positions
+                .iter()
+                .map(|p| {
+                    let dn = p.dot(nrm);
+                    (dn, (p.dot(eu) / dn, p.dot(ev) / dn))
+                })
+                .collect();
             for f in self.faces {
-                let p = [self.positions[f[0]], self.positions[f[1]], self.positions[f[2]]];
-                let dn = [p[0].dot(nrm), p[1].dot(nrm), p[2].dot(nrm)];
+                let dn = [projected[f[0]].0, projected[f[1]].0, projected[f[2]].0];
                 if dn.iter().any(|&d| d <= 0.05) {
                     continue;
                 }
-                let q: [(Real, Real); 3] = std::array::from_fn(|i| (p[i].dot(eu) / dn[i], p[i].dot(ev) / dn[i]));
+                let q: [(Real, Real); 3] = std::array::from_fn(|i| projected[f[i]].1);
                 let (amin, amax) = (q[0].0.min(q[1].0).min(q[2].0), q[0].0.max(q[1].0).max(q[2].0));
                 let (bmin, bmax) = (q[0].1.min(q[1].1).min(q[2].1), q[0].1.max(q[1].1).max(q[2].1));
                 let x0 = (px(amin) - 1e-9).ceil().max(0.0);
