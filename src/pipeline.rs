@@ -1320,9 +1320,9 @@ fn choose_candidate(scores: &CandidateScores, criterion: SelectionCriterion) -> 
 /// refinement's), of both shapes on their unit-area copies.
 fn spectral_bases(src: &PreparedShape, tgt: &PreparedShape) -> (SpectralBasis, SpectralBasis) {
     let mass = HksOptions::default().mass;
-    (
-        SpectralBasis::new(&src.eigenpairs, &src.mesh.normalized_unit_area().0, mass),
-        SpectralBasis::new(&tgt.eigenpairs, &tgt.mesh.normalized_unit_area().0, mass),
+    crate::parallel::both(
+        || SpectralBasis::new(&src.eigenpairs, &src.mesh.normalized_unit_area().0, mass),
+        || SpectralBasis::new(&tgt.eigenpairs, &tgt.mesh.normalized_unit_area().0, mass),
     )
 }
 

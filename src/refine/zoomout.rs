@@ -276,10 +276,14 @@ impl SpectralBasis {
             for v in 0..n {
                 rows[v * k + i] = phi[v];
             }
-            for (col, column) in m.col_iter().enumerate() {
-                let x = phi[col];
-                for (&r, &a) in column.row_indices().iter().zip(column.values()) {
-                    mass_rows[r * k + i] += a * x;
+        }
+        // row r of M Phi: the sum over the columns c of M (in order) of M[r, c] times row c of Phi, added a
+        // whole row at a time (each entry gets the same terms in the same order as column by column)
+        for (col, column) in m.col_iter().enumerate() {
+            let phi_row = &rows[col * k..(col + 1) * k];
+            for (&r, &a) in column.row_indices().iter().zip(column.values()) {
+                for (y, &x) in mass_rows[r * k..(r + 1) * k].iter_mut().zip(phi_row) {
+                    *y += a * x;
                 }
             }
         }
