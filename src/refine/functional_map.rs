@@ -22,7 +22,8 @@ use crate::operators::dense::dense_product;
 use faer::{Accum, MatMut, MatRef};
 
 /// Largest fraction of changed vertices for which a round updates the previous functional map; past it the
-/// product is computed afresh (the update's gathering of the changed rows then costs about as much).
+/// product is computed afresh. 0.5, chosen and not tuned: past it the changed rows' product costs over half
+/// the full one, and a fresh product also clears the updates' rounding.
 pub const UPDATE_AT_MOST: f64 = 0.5;
 
 /// The functional map of a round and what it was computed for.
@@ -158,7 +159,7 @@ mod tests {
         let mut map: Vec<usize> = (0..n_s).map(|i| (i * 7) % n_t).collect();
         let mut kept = None;
         let mut updates = 0;
-        // a pass 8, 16, ... 48, then a second pass from 8 (afresh), with 1-30% of the vertices moved per round
+        // a pass 8, 16, ... 48, then a second pass from 8 (afresh), with 2-33% of the vertices moved per round
         for (round, &k) in [8, 16, 24, 32, 40, 48, 8, 16, 24, 48, 48].iter().enumerate() {
             let step = 3 + round * 5;
             for i in (round % 4..n_s).step_by(step) {
