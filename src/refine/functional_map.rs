@@ -88,7 +88,7 @@ impl RoundFunctionalMap {
             let (mut a_m, mut d_m) = (Vec::with_capacity(m * q), Vec::with_capacity(m * q));
             for &i in changed {
                 a_m.extend_from_slice(&source.mass_rows[i * source.k..i * source.k + q]);
-                let (new, old) = (row(target, map[i], q), row(target, previous.map[i], q));
+                let (new, old) = (target.row(map[i], q), target.row(previous.map[i], q));
                 d_m.extend(new.iter().zip(old).map(|(x, y)| x - y));
             }
             let a_m = MatRef::from_row_major_slice(&a_m, m, q);
@@ -116,16 +116,11 @@ fn mass_rows(source: &SpectralBasis, k: usize) -> MatRef<'_, f64> {
     MatRef::from_row_major_slice(&source.mass_rows, source.n, source.k).subcols(0, k)
 }
 
-/// The first `k` spectral coordinates of vertex `v`.
-fn row(basis: &SpectralBasis, v: usize, k: usize) -> &[f64] {
-    &basis.rows[v * basis.k..v * basis.k + k]
-}
-
 /// `Pi Phi_T[:, :k]`, row-major `map.len() x k`.
 fn gather(target: &SpectralBasis, map: &[usize], k: usize) -> Vec<f64> {
     let mut gathered = Vec::with_capacity(map.len() * k);
     for &j in map {
-        gathered.extend_from_slice(row(target, j, k));
+        gathered.extend_from_slice(target.row(j, k));
     }
     gathered
 }

@@ -291,7 +291,7 @@ impl SpectralBasis {
     }
 
     /// The first `k` spectral coordinates of vertex `v`.
-    fn row(&self, v: usize, k: usize) -> &[f64] {
+    pub(super) fn row(&self, v: usize, k: usize) -> &[f64] {
         &self.rows[v * self.k..v * self.k + k]
     }
 }
