@@ -3,7 +3,7 @@
 //! Tolerances are stated next to each assertion. Run: `cargo test --test optical_flow -- --nocapture`
 //! (prints the measured figures quoted in docs/optical_flow.md).
 
-use cubecorr::math::Vec3;
+use cubecorr::math::{triple, Vec3};
 use cubecorr::optical_flow::{
     count_inverted, register, sample_cube, solve_flow, CubeMap, MeshSampler, CubeProjection, DirectionLocator, Equirect, GridKind, ImageStack, RegistrationOptions,
     SolveSettings,
@@ -437,6 +437,58 @@ fn rasterised_cube_sampling_matches_point_location() {
         let worst = raster.data.iter().zip(&direct.data).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
         // same triangle and barycentrics up to f32 rounding (1e-5 on values of order 1)
         assert!(worst < 1e-5, "{projection:?}: rasterised and point-located samples differ by {worst}");
+    }
+}
+
+#[test]
+fn rasterised_cube_sampling_of_coarse_meshes_matches_point_location() {
+    // an icosahedron and its first subdivision: triangles 30-60 degrees wide, so that some pixels lie in
+    // triangles reaching past a face's horizon, which the rasteriser leaves to point location through an
+    // index of only their bins; those pixels must get the whole index's answers
+    for subdiv in [0, 1] {
+        let (p, f) = icosphere(subdiv);
+        let ch: Vec<Vec<f64>> = (0..2).map(|k| p.iter().map(|q| q.x + (k + 1) as f64 * q.y * q.z).collect()).collect();
+        let sampler = MeshSampler::new(&p, &f, &ch, &[0.0; 2], &[1.0; 2]);
+        let cube = CubeMap::new(16, 0.25, CubeProjection::EquiAngular);
+        // the pixels left to point location: inside a triangle with a corner past 87 degrees from the
+        // face's normal (the direction of its centre pixel, s = t = 0)
+        let mut left = 0;
+        for face in 0..6 {
+            let normal = cube.pixel_direction(face, 7.5, 7.5);
+            for (x, y) in (0..16).flat_map(|y| (0..16).map(move |x| (x as f64, y as f64))) {
+                let d = cube.pixel_direction(face, x, y);
+                let inside = |t: &[usize; 3]| {
+                    let l = [triple(d, p[t[1]], p[t[2]]), triple(d, p[t[2]], p[t[0]]), triple(d, p[t[0]], p[t[1]])];
+                    l.iter().all(|&v| v >= 0.0) || l.iter().all(|&v| v <= 0.0)
+                };
+                let beyond = |t: &[usize; 3]| t.iter().any(|&v| p[v].dot(normal) <= 0.05);
+                left += usize::from(f.iter().any(|t| inside(t) && t.iter().map(|&v| p[v].dot(d)).sum::<f64>() > 0.0 && beyond(t)));
+            }
+        }
+        assert!(left > 0, "subdivision {subdiv}: no pixel is left to point location");
+        let raster = sampler.rasterize_cube(&cube);
+        let direct = sample_cube(&cube, 2, |d, out| sampler.sample(d, out));
+        let worst = raster.data.iter().zip(&direct.data).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        assert!(worst < 1e-5, "subdivision {subdiv}: rasterised and point-located samples differ by {worst}");
+    }
+}
+
+#[test]
+fn the_locator_of_some_directions_answers_them_as_the_whole_one() {
+    // a jittered icosphere whose triangles fall in many bins; an index of only the bins of 30 directions
+    let mut rng = Rng(11);
+    let (mut p, f) = icosphere(4);
+    for q in p.iter_mut() {
+        *q = (*q + rng.dir() * 0.01).normalize();
+    }
+    let whole = DirectionLocator::new(&p, &f);
+    let directions: Vec<Vec3> = (0..30).map(|_| rng.dir()).collect();
+    let some = DirectionLocator::for_directions(&p, &f, &directions);
+    assert_ne!(some, whole, "the index of 30 directions' bins should leave most bins empty");
+    for &d in &directions {
+        let (a, b) = (whole.locate(&p, &f, d), some.locate(&p, &f, d));
+        assert!(a.is_some());
+        assert_eq!(a, b, "direction {d:?}");
     }
 }
 

@@ -32,7 +32,7 @@ impl DirectionLocator {
     /// Builds the index on the calling thread. `positions`: #V (any radius, around the origin); `faces`:
     /// #F, valid indices.
     pub fn new(positions: &[Vec3], faces: &[[usize; 3]]) -> Self {
-        Self::build(positions, faces, false)
+        Self::build(positions, faces, false, None)
     }
 
     /// [`DirectionLocator::new`], the six cube faces' bins filled natively (feature `parallel`) on the thread
@@ -41,11 +41,42 @@ impl DirectionLocator {
     /// that threads may wait for (a lazily built one, [`MeshSampler::locator`]): a thread waiting for its
     /// jobs may pick up another that waits for the same build.
     pub fn new_parallel(positions: &[Vec3], faces: &[[usize; 3]]) -> Self {
-        Self::build(positions, faces, true)
+        Self::build(positions, faces, true, None)
     }
 
-    fn build(positions: &[Vec3], faces: &[[usize; 3]], parallel: bool) -> Self {
-        let bins = (((faces.len() as f64) / 6.0).sqrt().ceil() as usize).clamp(1, 256);
+    /// An index that answers [`DirectionLocator::locate`] as [`DirectionLocator::new`]'s does for each of
+    /// `directions` (and any direction in the same bins), with only those bins filled: one pass over the
+    /// triangles for each cube face that owns one of the directions. Other directions are answered from
+    /// empty bins (the wide triangles, then every triangle), so not necessarily as by the whole index. For
+    /// a few queries, where building the whole index would cost more than they do (the pixels
+    /// [`MeshSampler::rasterize_cube`] leaves to point location). Zero and non-finite directions are
+    /// skipped ([`DirectionLocator::locate`] answers them `None` anyway).
+    pub fn for_directions(positions: &[Vec3], faces: &[[usize; 3]], directions: &[Vec3]) -> Self {
+        let bins = Self::bins_for(faces.len());
+        let mut wanted = vec![false; 6 * bins * bins];
+        for &d in directions.iter().filter(|d| **d != Vec3::ZERO && d.is_finite()) {
+            wanted[Self::cell_of(bins, d)] = true;
+        }
+        Self::build(positions, faces, false, Some(&wanted))
+    }
+
+    /// Bins per side of each cube face for `face_count` triangles.
+    fn bins_for(face_count: usize) -> usize {
+        (((face_count as f64) / 6.0).sqrt().ceil() as usize).clamp(1, 256)
+    }
+
+    /// The bin of direction `d` (non-zero, finite): its owner cube face and gnomonic coordinates there.
+    fn cell_of(bins: usize, d: Vec3) -> usize {
+        let face = owner_face(d);
+        let (a, b) = gnomonic(face, d).unwrap_or((0.0, 0.0));
+        let to_bin = |a: Real| (((a + 1.0) * 0.5 * bins as Real).floor() as i64).clamp(0, bins as i64 - 1) as usize;
+        (face * bins + to_bin(b)) * bins + to_bin(a)
+    }
+
+    /// The index over all bins (`wanted` none) or over the bins `wanted` marks (`6 x bins x bins` flags,
+    /// the others left empty); every filled bin lists the same triangles, in file order, either way.
+    fn build(positions: &[Vec3], faces: &[[usize; 3]], parallel: bool, wanted: Option<&[bool]>) -> Self {
+        let bins = Self::bins_for(faces.len());
         let unit: Vec<Vec3> = positions.iter().map(|p| p.normalize_or_zero()).collect();
         let corners = |f: &[usize; 3]| [unit[f[0]], unit[f[1]], unit[f[2]]];
         // a triangle wider than 0.25 rad about its centroid (or around the origin) goes into `big`
@@ -55,13 +86,17 @@ impl DirectionLocator {
             c == Vec3::ZERO || cos_r < 0.25f64.cos()
         };
         let big: Vec<u32> = (0..faces.len() as u32).filter(|&fi| is_big(&corners(&faces[fi as usize]))).collect();
-        // every vertex's gnomonic coordinates on every cube face, once per vertex rather than once per corner
-        // of every triangle and face (the same values)
-        let projected: Vec<[Option<(Real, Real)>; 6]> = unit.iter().map(|&q| std::array::from_fn(|face| gnomonic(face, q))).collect();
         let to_bin = |a: Real| (((a + 1.0) * 0.5 * bins as Real).floor() as i64).clamp(0, bins as i64 - 1) as usize;
         // the bins of one cube face: `bins x bins` lists of triangle indices, each in file order
         let face_bins = |face: usize| -> Vec<Vec<u32>> {
             let mut cell_lists: Vec<Vec<u32>> = vec![Vec::new(); bins * bins];
+            let wanted = wanted.map(|w| &w[face * bins * bins..(face + 1) * bins * bins]);
+            if wanted.is_some_and(|w| !w.contains(&true)) {
+                return cell_lists;
+            }
+            // every vertex's gnomonic coordinates on this cube face, once per vertex rather than once per
+            // corner of every triangle (the same values)
+            let projected: Vec<Option<(Real, Real)>> = unit.iter().map(|&q| gnomonic(face, q)).collect();
             let mut next_big = big.iter().peekable();
             for (fi, f) in faces.iter().enumerate() {
                 if next_big.next_if(|&&b| b as usize == fi).is_some() {
@@ -71,7 +106,7 @@ impl DirectionLocator {
                 let mut hi = [Real::NEG_INFINITY; 2];
                 let mut ok = true;
                 for &v in f {
-                    match projected[v][face] {
+                    match projected[v] {
                         Some((a, b)) => {
                             lo[0] = lo[0].min(a);
                             lo[1] = lo[1].min(b);
@@ -87,7 +122,9 @@ impl DirectionLocator {
                 let eps = 1e-9;
                 for j in to_bin(lo[1] - eps)..=to_bin(hi[1] + eps) {
                     for i in to_bin(lo[0] - eps)..=to_bin(hi[0] + eps) {
-                        cell_lists[j * bins + i].push(fi as u32);
+                        if wanted.is_none_or(|w| w[j * bins + i]) {
+                            cell_lists[j * bins + i].push(fi as u32);
+                        }
                     }
                 }
             }
@@ -117,10 +154,7 @@ impl DirectionLocator {
         if d == Vec3::ZERO || !d.is_finite() {
             return None;
         }
-        let face = owner_face(d);
-        let (a, b) = gnomonic(face, d).unwrap_or((0.0, 0.0));
-        let to_bin = |a: Real| (((a + 1.0) * 0.5 * self.bins as Real).floor() as i64).clamp(0, self.bins as i64 - 1) as usize;
-        let cell = (face * self.bins + to_bin(b)) * self.bins + to_bin(a);
+        let cell = Self::cell_of(self.bins, d);
         let cands = &self.items[self.offsets[cell] as usize..self.offsets[cell + 1] as usize];
         let mut best: Option<(usize, [Real; 3], Real)> = None;
         let test = |t: u32, best: &mut Option<(usize, [Real; 3], Real)>| {
@@ -170,9 +204,9 @@ pub struct MeshSampler<'a> {
     /// `[vertex][channel]`, f32, weighted channels.
     values: Vec<f32>,
     channels: usize,
-    /// Built on first use: [`MeshSampler::rasterize_cube`] needs it only for the rare pixels no triangle
-    /// claims, and building it took about 5% of the processor time of a whole match (Sumner cat-01 ->
-    /// cat-05, `perf`), once per sampled mesh and solve.
+    /// Built on first use ([`MeshSampler::sample`]); [`MeshSampler::rasterize_cube`] does not need it. Built
+    /// for every rasterised mesh, it took about 5% of the processor time of a whole match (Sumner cat-01 ->
+    /// cat-05, `perf`), for the rare pixels no triangle claims.
     locator: OnceLock<DirectionLocator>,
 }
 
@@ -211,8 +245,13 @@ impl<'a> MeshSampler<'a> {
     /// Writes the interpolated channels at direction `d` into `out` (length = channels; zeros when the mesh
     /// is empty).
     pub fn sample(&self, d: Vec3, out: &mut [f32]) {
+        self.sample_with(self.locator(), d, out);
+    }
+
+    /// [`MeshSampler::sample`] through the index `locator` (of this sampler's mesh).
+    fn sample_with(&self, locator: &DirectionLocator, d: Vec3, out: &mut [f32]) {
         out.iter_mut().for_each(|o| *o = 0.0);
-        if let Some((t, bary)) = self.locator().locate(self.positions, self.faces, d) {
+        if let Some((t, bary)) = locator.locate(self.positions, self.faces, d) {
             let f = self.faces[t];
             for (c, &vi) in f.iter().enumerate() {
                 let w = bary[c] as f32;
@@ -231,27 +270,33 @@ impl MeshSampler<'_> {
     /// hemisphere holds it (great-circle edges stay straight there), the pixels inside its projection get
     /// the ray-cast barycentric interpolation (gnomonic barycentrics `mu_i` reweighted by `1 / (p_i . n)`),
     /// and the rare pixels no triangle claims (triangles reaching past 87 degrees from a face normal) fall
-    /// back to point location. Where triangles share a pixel, the one that contains it most deeply wins
-    /// (as in [`DirectionLocator::locate`]). Faces run in parallel natively.
+    /// back to point location, through an index of only the bins those pixels fall in
+    /// ([`DirectionLocator::for_directions`]). Where triangles share a pixel, the one that contains it most
+    /// deeply wins (as in [`DirectionLocator::locate`]). Faces run in parallel natively.
     pub fn rasterize_cube(&self, cube: &CubeMap) -> ImageStack {
         let n = cube.size;
         let nk = self.channels;
         let npix = n * n;
+        // (face, its pixels no triangle claims), for point location after the faces are rasterised
+        let unclaimed: std::sync::Mutex<Vec<(usize, Vec<usize>)>> = std::sync::Mutex::new(Vec::new());
         let per_face = |face: usize, out: &mut [f32]| {
             let [nrm, eu, ev] = FACE_FRAMES[face];
             // separable pixel coordinates: column x has gnomonic a_x, row y has b_y
             let a_of: Vec<Real> = (0..n).map(|i| cube.a_of_s(cube.coords_of_pixel(i as Real, 0.0).0)).collect();
             let mut best = vec![Real::NEG_INFINITY; npix];
             let px = |a: Real| cube.pixel_of_coords(cube.s_of_a(a), 0.0).0;
-            // each vertex's height over the face's plane and gnomonic coordinates, once per vertex rather than
-            // once per corner of every triangle (the same values; those of vertices at or behind the face's
-            // horizon are never read)
-            let projected: Vec<(Real, (Real, Real))> = self
+            // each vertex's height over the face's plane, gnomonic coordinates and their continuous pixel
+            // coordinates (`px`, an arctangent each on the equi-angular projection), once per vertex rather
+            // than once per corner of every triangle (the same values; those of vertices at or behind the
+            // face's horizon are never read, their pixel coordinates not computed)
+            let projected: Vec<(Real, (Real, Real), (Real, Real))> = self
                 .positions
                 .iter()
                 .map(|p| {
                     let dn = p.dot(nrm);
-                    (dn, (p.dot(eu) / dn, p.dot(ev) / dn))
+                    let (a, b) = (p.dot(eu) / dn, p.dot(ev) / dn);
+                    let pixel = if dn > 0.05 { (px(a), px(b)) } else { (Real::NAN, Real::NAN) };
+                    (dn, (a, b), pixel)
                 })
                 .collect();
             for f in self.faces {
@@ -260,12 +305,23 @@ impl MeshSampler<'_> {
                     continue;
                 }
                 let q: [(Real, Real); 3] = std::array::from_fn(|i| projected[f[i]].1);
-                let (amin, amax) = (q[0].0.min(q[1].0).min(q[2].0), q[0].0.max(q[1].0).max(q[2].0));
-                let (bmin, bmax) = (q[0].1.min(q[1].1).min(q[2].1), q[0].1.max(q[1].1).max(q[2].1));
-                let x0 = (px(amin) - 1e-9).ceil().max(0.0);
-                let x1 = (px(amax) + 1e-9).floor().min((n - 1) as Real);
-                let y0 = (px(bmin) - 1e-9).ceil().max(0.0);
-                let y1 = (px(bmax) + 1e-9).floor().min((n - 1) as Real);
+                // `px` of the least (or greatest) of the corners' gnomonic coordinates along `axis` (0: a, 1:
+                // b): the stored `px` of the corner that has it, the same value as `px` of the extreme
+                let px_of_extreme = |axis: usize, greatest: bool| {
+                    let coord = |i: usize| if axis == 0 { q[i].0 } else { q[i].1 };
+                    let mut at = 0;
+                    for i in 1..3 {
+                        if (greatest && coord(i) > coord(at)) || (!greatest && coord(i) < coord(at)) {
+                            at = i;
+                        }
+                    }
+                    let pixel = projected[f[at]].2;
+                    if axis == 0 { pixel.0 } else { pixel.1 }
+                };
+                let x0 = (px_of_extreme(0, false) - 1e-9).ceil().max(0.0);
+                let x1 = (px_of_extreme(0, true) + 1e-9).floor().min((n - 1) as Real);
+                let y0 = (px_of_extreme(1, false) - 1e-9).ceil().max(0.0);
+                let y1 = (px_of_extreme(1, true) + 1e-9).floor().min((n - 1) as Real);
                 if x0 > x1 || y0 > y1 {
                     continue;
                 }
@@ -303,19 +359,34 @@ impl MeshSampler<'_> {
                     }
                 }
             }
+            let left: Vec<usize> = (0..npix).filter(|&idx| best[idx] == Real::NEG_INFINITY).collect();
+            if !left.is_empty() {
+                unclaimed.lock().unwrap_or_else(|e| e.into_inner()).push((face, left));
+            }
+        };
+        let mut data = vec![0.0f32; 6 * nk * npix];
+        crate::parallel::for_each_chunk(&mut data, nk * npix, per_face);
+        // the pixels no triangle claimed, by point location through an index of only the bins they fall in
+        // (the same answers as the whole index, which costs one pass over the triangles per bin's face and
+        // cube face, for usually a few dozen pixels); in face order, so in the same order on every run
+        let mut unclaimed = unclaimed.into_inner().unwrap_or_else(|e| e.into_inner());
+        if !unclaimed.is_empty() {
+            unclaimed.sort_unstable_by_key(|(face, _)| *face);
+            let pixel_direction = |face: usize, idx: usize| cube.pixel_direction(face, (idx % n) as Real, (idx / n) as Real);
+            let directions: Vec<Vec3> = unclaimed.iter().flat_map(|(face, left)| left.iter().map(|&idx| pixel_direction(*face, idx))).collect();
+            let locator = DirectionLocator::for_directions(self.positions, self.faces, &directions);
             let mut buf = vec![0.0f32; nk];
-            for idx in 0..npix {
-                if best[idx] == Real::NEG_INFINITY {
-                    let d = cube.pixel_direction(face, (idx % n) as Real, (idx / n) as Real);
-                    self.sample(d, &mut buf);
+            let mut d = directions.iter();
+            for (face, left) in &unclaimed {
+                let out = &mut data[face * nk * npix..(face + 1) * nk * npix];
+                for &idx in left {
+                    self.sample_with(&locator, *d.next().expect("one direction per pixel"), &mut buf);
                     for k in 0..nk {
                         out[k * npix + idx] = buf[k];
                     }
                 }
             }
-        };
-        let mut data = vec![0.0f32; 6 * nk * npix];
-        crate::parallel::for_each_chunk(&mut data, nk * npix, per_face);
+        }
         ImageStack { width: n as u32, height: n as u32, faces: 6, channels: nk as u32, data }
     }
 }
