@@ -176,6 +176,58 @@ pub fn horn_schunck_pixel(params: &KernelParams, motion: &[f32], flow_in: &[f32]
     out
 }
 
+/// [`horn_schunck_pixel`] for every pixel of row `y` of image `face`, the same values bit for bit: writes
+/// the flow's two components to `out_u` and `out_v` (`width` each). The pixels away from the left and right
+/// borders go through one loop over slices with the kernel's operations in the kernel's order, which the
+/// compiler can run on vector registers (no index clamping, no bounds checks); the two border pixels (and
+/// rows narrower than 3) through the kernel itself. For the CPU sweep ([`super::pyramid`]); the kernel
+/// stays the reference the WGSL twin follows.
+pub fn horn_schunck_row(params: &KernelParams, motion: &[f32], flow_in: &[f32], y: u32, face: u32, out_u: &mut [f32], out_v: &mut [f32]) {
+    let w = params.width as usize;
+    let (out_u, out_v) = (&mut out_u[..w], &mut out_v[..w]);
+    let border = |x: usize, out_u: &mut [f32], out_v: &mut [f32]| {
+        let r = horn_schunck_pixel(params, motion, flow_in, x as u32, y, face);
+        (out_u[x], out_v[x]) = (r[0], r[1]);
+    };
+    if w < 3 {
+        (0..w).for_each(|x| border(x, out_u, out_v));
+        return;
+    }
+    let npix = w * params.height as usize;
+    let yu = y as usize;
+    let ym = clampi(y as i64 - 1, params.height);
+    let yp = clampi(y as i64 + 1, params.height);
+    // the interior pixels x = 1 .. w - 2, as slices of length n starting at x (neighbours shifted by one)
+    let n = w - 2;
+    let fbase = face as usize * 2 * npix;
+    let plane = |c: usize, row: usize, shift: usize| &flow_in[fbase + c * npix + row * w + shift..][..n];
+    let (ul, ur, uu, ud, uc) = (plane(0, yu, 0), plane(0, yu, 2), plane(0, ym, 1), plane(0, yp, 1), plane(0, yu, 1));
+    let (vl, vr, vu, vd, vc) = (plane(1, yu, 0), plane(1, yu, 2), plane(1, ym, 1), plane(1, yp, 1), plane(1, yu, 1));
+    let mbase = face as usize * 5 * npix;
+    let tensor = |c: usize| &motion[mbase + c * npix + yu * w + 1..][..n];
+    let (j11, j12, j22, b1, b2) = (tensor(0), tensor(1), tensor(2), tensor(3), tensor(4));
+    let (ou, ov) = (&mut out_u[1..][..n], &mut out_v[1..][..n]);
+    let (a, omega) = (params.alpha2, params.omega);
+    for i in 0..n {
+        let mean0 = 0.25 * (ul[i] + ur[i] + uu[i] + ud[i]);
+        let mean1 = 0.25 * (vl[i] + vr[i] + vu[i] + vd[i]);
+        let r1 = a * mean0 - b1[i];
+        let r2 = a * mean1 - b2[i];
+        let m11 = j11[i] + a;
+        let m22 = j22[i] + a;
+        let det = m11 * m22 - j12[i] * j12[i];
+        // both candidates computed, then one picked (the kernel's branch as a select, so that the loop
+        // stays on vector registers; the quotients of a non-positive determinant are not used)
+        let (q1, q2) = ((m22 * r1 - j12[i] * r2) / det, (m11 * r2 - j12[i] * r1) / det);
+        let solvable = det > 0.0;
+        let (s1, s2) = (if solvable { q1 } else { mean0 }, if solvable { q2 } else { mean1 });
+        ou[i] = uc[i] + omega * (s1 - uc[i]);
+        ov[i] = vc[i] + omega * (s2 - vc[i]);
+    }
+    border(0, out_u, out_v);
+    border(w - 1, out_u, out_v);
+}
+
 /// One Jacobi iteration of multi-channel Horn-Schunck at pixel `(x, y)` of image `face`: reads `flow_in`,
 /// writes `flow_out[face][0..2][y][x]` (see [`horn_schunck_pixel`] and the module docs).
 ///
@@ -220,4 +272,51 @@ pub fn upsample_flow_step(params: &ResampleParams, src: &[f32], dst: &mut [f32],
     let scale = if plane % 2 == 0 { 1.0 / sx } else { 1.0 / sy };
     let dbase = plane as usize * (params.dst_width * params.dst_height) as usize;
     dst[dbase + (y * params.dst_width + x) as usize] = v * scale;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_row_sweep_gives_the_kernels_bits() {
+        // random flows and motion tensors, some with a non-positive determinant (the kernel's fallback to
+        // the mean), on images 1 to 17 pixels wide and 1 to 5 high, 2 faces
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
+        };
+        for (width, height) in [(1, 1), (2, 3), (3, 1), (4, 5), (17, 4)] {
+            let params = KernelParams { width, height, faces: 2, channels: 1, alpha2: 0.7, omega: 1.3, warp_split: 0.5, _pad: 0 };
+            let npix = (width * height) as usize;
+            let flow: Vec<f32> = (0..2 * 2 * npix).map(|_| 3.0 * next()).collect();
+            let mut motion: Vec<f32> = (0..2 * 5 * npix).map(|_| next()).collect();
+            // j11 far below -alpha2 and j22 above it at every third pixel of each face: det < 0 there
+            for face in 0..2 {
+                for i in (0..npix).step_by(3) {
+                    motion[face * 5 * npix + i] = -5.0;
+                    motion[face * 5 * npix + 2 * npix + i] = 0.5;
+                }
+            }
+            let mut fallbacks = 0;
+            for face in 0..2u32 {
+                for y in 0..height {
+                    let (mut u, mut v) = (vec![f32::NAN; width as usize], vec![f32::NAN; width as usize]);
+                    horn_schunck_row(&params, &motion, &flow, y, face, &mut u, &mut v);
+                    for x in 0..width {
+                        let expected = horn_schunck_pixel(&params, &motion, &flow, x, y, face);
+                        let got = [u[x as usize], v[x as usize]];
+                        assert_eq!(got.map(f32::to_bits), expected.map(f32::to_bits), "{width} x {height}, face {face}, pixel ({x}, {y})");
+                        let m = face as usize * 5 * npix + (y * width + x) as usize;
+                        let (m11, m22, j12) = (motion[m] + 0.7, motion[m + 2 * npix] + 0.7, motion[m + npix]);
+                        fallbacks += usize::from(m11 * m22 - j12 * j12 <= 0.0);
+                    }
+                }
+            }
+            assert!(fallbacks > 0, "{width} x {height}: no pixel took the kernel's fallback");
+        }
+    }
 }

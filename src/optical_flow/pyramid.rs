@@ -85,16 +85,17 @@ fn chunk(buf: &[f32], i: usize, len: usize) -> &[f32] {
     &buf[i * len..(i + 1) * len]
 }
 
+/// One Jacobi iteration of every pixel of every face ([`cpu::horn_schunck_pixel`], a row at a time through
+/// [`cpu::horn_schunck_row`], the same values), faces in parallel natively. Buffers as
+/// [`cpu::horn_schunck_step`]'s.
 fn jacobi_sweep(params: &KernelParams, motion: &[f32], flow_in: &[f32], flow_out: &mut [f32]) {
     let npix = (params.width * params.height) as usize;
+    let w = params.width as usize;
     let per_face = |face: usize, chunk: &mut [f32]| {
+        let (u, v) = chunk.split_at_mut(npix);
         for y in 0..params.height {
-            for x in 0..params.width {
-                let r = cpu::horn_schunck_pixel(params, motion, flow_in, x, y, face as u32);
-                let idx = (y * params.width + x) as usize;
-                chunk[idx] = r[0];
-                chunk[npix + idx] = r[1];
-            }
+            let row = y as usize * w..(y as usize + 1) * w;
+            cpu::horn_schunck_row(params, motion, flow_in, y, face as u32, &mut u[row.clone()], &mut v[row]);
         }
     };
     for_each_chunk(flow_out, 2 * npix, per_face);
