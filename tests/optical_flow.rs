@@ -419,6 +419,14 @@ fn cube_beats_equirect_near_the_pole() {
     assert_eq!(cube.src_inverted + cube.tgt_inverted, 0);
 }
 
+/// The largest difference between `sampler`'s rasterised cube images and its point-located samples at every
+/// pixel direction of `cube`.
+fn raster_against_point_location(sampler: &MeshSampler, cube: &CubeMap) -> f32 {
+    let raster = sampler.rasterize_cube(cube);
+    let direct = sample_cube(cube, sampler.channels(), |d, out| sampler.sample(d, out));
+    raster.data.iter().zip(&direct.data).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max)
+}
+
 #[test]
 fn rasterised_cube_sampling_matches_point_location() {
     // a jittered icosphere (irregular triangles crossing cube edges and corners) with 3 channels
@@ -432,9 +440,7 @@ fn rasterised_cube_sampling_matches_point_location() {
     let sampler = MeshSampler::new(&p, &f, &ch, &off, &sc);
     for projection in [CubeProjection::EquiAngular, CubeProjection::Gnomonic] {
         let cube = CubeMap::new(24, 0.25, projection);
-        let raster = sampler.rasterize_cube(&cube);
-        let direct = sample_cube(&cube, 3, |d, out| sampler.sample(d, out));
-        let worst = raster.data.iter().zip(&direct.data).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        let worst = raster_against_point_location(&sampler, &cube);
         // same triangle and barycentrics up to f32 rounding (1e-5 on values of order 1)
         assert!(worst < 1e-5, "{projection:?}: rasterised and point-located samples differ by {worst}");
     }
@@ -466,9 +472,7 @@ fn rasterised_cube_sampling_of_coarse_meshes_matches_point_location() {
             }
         }
         assert!(left > 0, "subdivision {subdiv}: no pixel is left to point location");
-        let raster = sampler.rasterize_cube(&cube);
-        let direct = sample_cube(&cube, 2, |d, out| sampler.sample(d, out));
-        let worst = raster.data.iter().zip(&direct.data).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        let worst = raster_against_point_location(&sampler, &cube);
         assert!(worst < 1e-5, "subdivision {subdiv}: rasterised and point-located samples differ by {worst}");
     }
 }
