@@ -366,9 +366,9 @@ impl MeshSampler<'_> {
         };
         let mut data = vec![0.0f32; 6 * nk * npix];
         crate::parallel::for_each_chunk(&mut data, nk * npix, per_face);
-        // the pixels no triangle claimed, by point location through an index of only the bins they fall in
-        // (the same answers as the whole index, which costs one pass over the triangles per bin's face and
-        // cube face, for usually a few dozen pixels); in face order, so in the same order on every run
+        // the pixels no triangle claimed (usually a few dozen), by point location through an index of only
+        // the bins they fall in: the same answers as the whole index, whose build passes over all triangles
+        // for every cube face. Faces in order, so the work is the same on every run
         let mut unclaimed = unclaimed.into_inner().unwrap_or_else(|e| e.into_inner());
         if !unclaimed.is_empty() {
             unclaimed.sort_unstable_by_key(|(face, _)| *face);
