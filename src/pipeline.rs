@@ -291,6 +291,13 @@ pub struct MatchOptions {
     /// section 26: over the 60 Sumner pairs over the gate, 6 better by more than 0.001 and 1 worse, cat-06 ->
     /// cat-04 0.0357 -> 0.0193, p99 0.158 -> 0.080; neither start alone is right everywhere).
     pub reregister_steps: Vec<f64>,
+    /// Fusion of each re-registered start's refined maps with the round's first maps, before the keep test
+    /// ([`crate::refine::map_fusion`]): where the two send a vertex more than this far apart (units of
+    /// sqrt(area) of the shape mapped onto), patch by patch, the map that keeps the mesh's edge lengths
+    /// better is taken; the start's maps elsewhere. `None` = no fusion (the default). A re-registered start
+    /// is often better over most of the shape and sends one patch to its mirror part, where the first maps
+    /// were right (Sumner lion-03 -> lion-04: a paw); docs/registration.md section 40.
+    pub reregister_fusion: Option<f64>,
     /// Parameters of the ZoomOut refinement of the returned maps ([`crate::refine::ZoomOutOptions`]).
     /// [`prepare`] solves for `max(hks_eigenpairs, zoomout.k_end)` eigenpairs when the refinement is
     /// `zoomout` (at most 2000). Default [`ZoomOutOptions::default`]: 20 ... 200 eigenfunctions by 20,
@@ -379,6 +386,7 @@ impl Default for MatchOptions {
             reregister_hks_tolerance: 0.01,
             reregister_round_trip_hks_tolerance: Some(0.02),
             reregister_steps: vec![1.0, 0.5],
+            reregister_fusion: None,
             zoomout: ZoomOutOptions::default(),
             selection_zoomout: selection_zoomout_default(),
         }
@@ -487,6 +495,9 @@ impl MatchOptions {
         }
         if steps.iter().enumerate().any(|(i, s)| steps[..i].contains(s)) {
             return bad("reregister_steps", format!("fractions must be distinct, got {steps:?}"));
+        }
+        if self.reregister_fusion.is_some_and(|t| !(t.is_finite() && t > 0.0)) {
+            return bad("reregister_fusion", format!("must be finite and > 0, got {:?}", self.reregister_fusion));
         }
         if self.polish_gate.is_some_and(|g| !(g.is_finite() && g >= 0.0)) {
             return bad("polish_gate", format!("must be finite and >= 0, got {:?}", self.polish_gate));
@@ -724,6 +735,10 @@ pub struct ReregistrationTrial {
     pub passes: bool,
     /// Whether its maps were kept: it passed, with the highest curvature agreement of those that did.
     pub kept: bool,
+    /// With [`MatchOptions::reregister_fusion`]: the patches where its maps and the round's first maps
+    /// disagree, and of those the patches taken from the first maps, summed over both directions.
+    #[serde(default)]
+    pub fused_patches: (usize, usize),
 }
 
 /// How well the shapes' signals agree through a pair of vertex maps: the correlation between each vertex's
@@ -1041,6 +1056,30 @@ fn refined_pair_maps(
         backward_vertices: bwd.vertices,
         changed: (fwd.changed, bwd.changed),
     })
+}
+
+/// `second` fused with `first` in both directions ([`MatchOptions::reregister_fusion`],
+/// [`refine::fuse_vertex_maps`]), with the meshes at unit area; returns the fused maps and
+/// [`ReregistrationTrial::fused_patches`]. The surface points follow the fused vertex maps.
+fn fused_pair_maps(first: &PairMaps, second: PairMaps, source: &TriMesh, target: &TriMesh, bases: &(SpectralBasis, SpectralBasis), threshold: f64) -> (PairMaps, (usize, usize)) {
+    let unit = |m: &TriMesh| {
+        let s = 1.0 / m.area().sqrt();
+        m.positions.iter().map(|&p| p * s).collect::<Vec<Vec3>>()
+    };
+    let (xs, xt) = (unit(source), unit(target));
+    let (fwd, bwd) = crate::parallel::both(
+        || refine::fuse_vertex_maps(&first.forward_vertices, &second.forward_vertices, &xs, &xt, &bases.0.neighbours, threshold),
+        || refine::fuse_vertex_maps(&first.backward_vertices, &second.backward_vertices, &xt, &xs, &bases.1.neighbours, threshold),
+    );
+    let patches = (fwd.patches + bwd.patches, fwd.from_first + bwd.from_first);
+    let maps = PairMaps {
+        forward: refine::vertex_points(&fwd.vertices, target),
+        forward_vertices: fwd.vertices,
+        backward: refine::vertex_points(&bwd.vertices, source),
+        backward_vertices: bwd.vertices,
+        changed: second.changed,
+    };
+    (maps, patches)
 }
 
 fn bijectivity(source: &TriMesh, forward_vertices: &[usize], backward_vertices: &[usize], nt: usize) -> Bijectivity {
@@ -1875,11 +1914,15 @@ pub async fn match_prepared_async(
                     let again = again.finish();
                     let hold = |_: &str, _: f64| progress.report(STAGE_REREGISTRATION, share(0.5)).is_ok();
                     let nearest = nearest_pair_maps(&again, source, target, &Progress::new(&hold))?;
-                    let refined = refined_pair_maps(&nearest, &again, source, target, &bases, &options.zoomout, &Progress::new(&hold), STAGE_REREGISTRATION)?;
+                    let mut refined = refined_pair_maps(&nearest, &again, source, target, &bases, &options.zoomout, &Progress::new(&hold), STAGE_REREGISTRATION)?;
+                    let mut fused_patches = (0, 0);
+                    if let Some(threshold) = options.reregister_fusion {
+                        (refined, fused_patches) = fused_pair_maps(&maps, refined, source, target, &bases, threshold);
+                    }
                     let after = bijectivity(source, &refined.forward_vertices, &refined.backward_vertices, target.vertex_count()).round_trip_mean;
                     let new = MapAgreement::of(&refined.forward_vertices, &refined.backward_vertices, (hs, ht), src, tgt);
                     let passes = passes_keep_test(options, (before, &old), (after, &new));
-                    report.trials.push(ReregistrationTrial { step, round_trip: after, agreement: new, passes, kept: false });
+                    report.trials.push(ReregistrationTrial { step, round_trip: after, agreement: new, passes, kept: false, fused_patches });
                     if passes && best.as_ref().is_none_or(|b| new.curvature > report.trials[b.0].agreement.curvature) {
                         best = Some((k, refined, again, start_rotation));
                     }

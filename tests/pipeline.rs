@@ -104,6 +104,7 @@ fn reregistration_keeps_the_maps_with_the_shorter_round_trip_or_the_clearer_agre
             let shorter = t.round_trip < before && !hks_fell;
             println!("  start {}: round trip {:.4}, curvature {:.4}, hks {:.4}, passes {}, kept {}", t.step, t.round_trip, t.agreement.curvature, t.agreement.hks, t.passes, t.kept);
             assert_eq!(t.passes, shorter || agrees, "round {k}, start {}", t.step);
+            assert_eq!(t.fused_patches, (0, 0), "round {k}: no fusion unless asked for");
         }
         // the kept start is the passing one with the highest curvature agreement, and none is kept when none passes
         let passing: Vec<_> = report.trials.iter().filter(|t| t.passes).collect();
@@ -121,6 +122,18 @@ fn reregistration_keeps_the_maps_with_the_shorter_round_trip_or_the_clearer_agre
         }
     }
     println!("mean NGE {mean:.4}");
+    // with the fusion (docs/registration.md section 40) every start reports its disputed patches, and at
+    // most that many taken from the first maps
+    let fusing = MatchOptions { reregister_gate: Some(0.0), reregister_rounds: 1, reregister_fusion: Some(0.002), ..small_options() };
+    let fused = run(&a, &b, &fusing, &Progress::none()).expect("run");
+    for t in &fused.report.reregistration[0].trials {
+        assert!(t.fused_patches.1 <= t.fused_patches.0, "start {}: {:?}", t.step, t.fused_patches);
+    }
+    // at 0.002 sqrt(area) the two maps' small differences are disputed too, so the fusion has patches to decide
+    assert!(fused.report.reregistration[0].trials.iter().any(|t| t.fused_patches.0 > 0), "no disputed patch at 0.002");
+    let (fused_mean, _) = mean_nge(&b, &fused, &truth);
+    println!("with the fusion: mean NGE {fused_mean:.4}, trials {:?}", fused.report.reregistration[0].trials.iter().map(|t| t.fused_patches).collect::<Vec<_>>());
+    assert!(fused_mean < 0.05, "mean NGE {fused_mean} with the fusion");
     let last = rounds.last().unwrap();
     let returned = if last.kept { last.round_trips.1.unwrap() } else { last.round_trips.0 };
     assert_eq!(always.report.bijectivity.round_trip_mean, returned);
@@ -278,6 +291,13 @@ fn bad_options_are_errors() {
     assert!(MatchOptions::from_json(r#"{"reregister_steps":[1.0,0.5]}"#).is_ok());
     for bad in ["[]", "[0]", "[1.5]", "[-0.5]", "[1,0.5,1]", "[1,0.75,0.5,0.25,0.125]"] {
         assert!(MatchOptions::from_json(&format!(r#"{{"reregister_steps":{bad}}}"#)).is_err(), "{bad}");
+    }
+    // the fusion of a re-registered start with the round's first maps (docs/registration.md section 40):
+    // off by default, a positive finite distance when on
+    assert_eq!(MatchOptions::default().reregister_fusion, None);
+    assert!(MatchOptions::from_json(r#"{"reregister_fusion":0.15}"#).is_ok());
+    for bad in ["0", "-0.1"] {
+        assert!(MatchOptions::from_json(&format!(r#"{{"reregister_fusion":{bad}}}"#)).is_err(), "{bad}");
     }
     assert!(MatchOptions::from_json(r#"{"zoomout":{"reanchor_extrapolation":-0.5}}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"polish_turns":[10,0]}"#).is_err());
