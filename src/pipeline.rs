@@ -291,12 +291,13 @@ pub struct MatchOptions {
     /// section 26: over the 60 Sumner pairs over the gate, 6 better by more than 0.001 and 1 worse, cat-06 ->
     /// cat-04 0.0357 -> 0.0193, p99 0.158 -> 0.080; neither start alone is right everywhere).
     pub reregister_steps: Vec<f64>,
-    /// Fusion of each re-registered start's refined maps with the round's first maps, before the keep test
+    /// Fusion of a re-registered start whose refined maps fail the keep test with the round's first maps
     /// ([`crate::refine::map_fusion`]): where the two send a vertex more than this far apart (units of
     /// sqrt(area) of the shape mapped onto), patch by patch, the map that keeps the mesh's edge lengths
-    /// better is taken; the start's maps elsewhere. `None` = no fusion (the default). A re-registered start
-    /// is often better over most of the shape and sends one patch to its mirror part, where the first maps
-    /// were right (Sumner lion-03 -> lion-04: a paw); docs/registration.md section 40.
+    /// better is taken, the start's maps elsewhere, and the fused maps take the test in the start's place.
+    /// A start that passes on its own is left as it is. `None` = no fusion (the default). A re-registered
+    /// start is often better over most of the shape and sends one patch to its mirror part, where the first
+    /// maps were right (Sumner lion-03 -> lion-04: a paw); docs/registration.md section 40.
     pub reregister_fusion: Option<f64>,
     /// Parameters of the ZoomOut refinement of the returned maps ([`crate::refine::ZoomOutOptions`]).
     /// [`prepare`] solves for `max(hks_eigenpairs, zoomout.k_end)` eigenpairs when the refinement is
@@ -735,10 +736,12 @@ pub struct ReregistrationTrial {
     pub passes: bool,
     /// Whether its maps were kept: it passed, with the highest curvature agreement of those that did.
     pub kept: bool,
-    /// With [`MatchOptions::reregister_fusion`]: the patches where its maps and the round's first maps
-    /// disagree, and of those the patches taken from the first maps, summed over both directions.
+    /// With [`MatchOptions::reregister_fusion`], for a start whose own maps failed the keep test: the
+    /// patches where its maps and the round's first maps disagree, and of those the patches taken from the
+    /// first maps, summed over both directions. When some were taken, the start's round trip, agreement and
+    /// test are those of the fused maps. `None`: no fusion (off, or the start's own maps passed).
     #[serde(default)]
-    pub fused_patches: (usize, usize),
+    pub fused_patches: Option<(usize, usize)>,
 }
 
 /// How well the shapes' signals agree through a pair of vertex maps: the correlation between each vertex's
@@ -1061,7 +1064,7 @@ fn refined_pair_maps(
 /// `second` fused with `first` in both directions ([`MatchOptions::reregister_fusion`],
 /// [`refine::fuse_vertex_maps`]), with the meshes at unit area; returns the fused maps and
 /// [`ReregistrationTrial::fused_patches`]. The surface points follow the fused vertex maps.
-fn fused_pair_maps(first: &PairMaps, second: PairMaps, source: &TriMesh, target: &TriMesh, bases: &(SpectralBasis, SpectralBasis), threshold: f64) -> (PairMaps, (usize, usize)) {
+fn fused_pair_maps(first: &PairMaps, second: &PairMaps, source: &TriMesh, target: &TriMesh, bases: &(SpectralBasis, SpectralBasis), threshold: f64) -> (PairMaps, (usize, usize)) {
     let unit = |m: &TriMesh| {
         let s = 1.0 / m.area().sqrt();
         m.positions.iter().map(|&p| p * s).collect::<Vec<Vec3>>()
@@ -1915,13 +1918,22 @@ pub async fn match_prepared_async(
                     let hold = |_: &str, _: f64| progress.report(STAGE_REREGISTRATION, share(0.5)).is_ok();
                     let nearest = nearest_pair_maps(&again, source, target, &Progress::new(&hold))?;
                     let mut refined = refined_pair_maps(&nearest, &again, source, target, &bases, &options.zoomout, &Progress::new(&hold), STAGE_REREGISTRATION)?;
-                    let mut fused_patches = (0, 0);
-                    if let Some(threshold) = options.reregister_fusion {
-                        (refined, fused_patches) = fused_pair_maps(&maps, refined, source, target, &bases, threshold);
+                    let test = |m: &PairMaps| {
+                        let after = bijectivity(source, &m.forward_vertices, &m.backward_vertices, target.vertex_count()).round_trip_mean;
+                        let new = MapAgreement::of(&m.forward_vertices, &m.backward_vertices, (hs, ht), src, tgt);
+                        (after, new, passes_keep_test(options, (before, &old), (after, &new)))
+                    };
+                    let (mut after, mut new, mut passes) = test(&refined);
+                    let mut fused_patches = None;
+                    // a start that fails the test is fused with the round's first maps and tested again
+                    if let Some(threshold) = options.reregister_fusion.filter(|_| !passes) {
+                        let (fused, patches) = fused_pair_maps(&maps, &refined, source, target, &bases, threshold);
+                        fused_patches = Some(patches);
+                        if patches.1 > 0 {
+                            (after, new, passes) = test(&fused);
+                            refined = fused;
+                        }
                     }
-                    let after = bijectivity(source, &refined.forward_vertices, &refined.backward_vertices, target.vertex_count()).round_trip_mean;
-                    let new = MapAgreement::of(&refined.forward_vertices, &refined.backward_vertices, (hs, ht), src, tgt);
-                    let passes = passes_keep_test(options, (before, &old), (after, &new));
                     report.trials.push(ReregistrationTrial { step, round_trip: after, agreement: new, passes, kept: false, fused_patches });
                     if passes && best.as_ref().is_none_or(|b| new.curvature > report.trials[b.0].agreement.curvature) {
                         best = Some((k, refined, again, start_rotation));

@@ -104,7 +104,7 @@ fn reregistration_keeps_the_maps_with_the_shorter_round_trip_or_the_clearer_agre
             let shorter = t.round_trip < before && !hks_fell;
             println!("  start {}: round trip {:.4}, curvature {:.4}, hks {:.4}, passes {}, kept {}", t.step, t.round_trip, t.agreement.curvature, t.agreement.hks, t.passes, t.kept);
             assert_eq!(t.passes, shorter || agrees, "round {k}, start {}", t.step);
-            assert_eq!(t.fused_patches, (0, 0), "round {k}: no fusion unless asked for");
+            assert_eq!(t.fused_patches, None, "round {k}: no fusion unless asked for");
         }
         // the kept start is the passing one with the highest curvature agreement, and none is kept when none passes
         let passing: Vec<_> = report.trials.iter().filter(|t| t.passes).collect();
@@ -122,17 +122,32 @@ fn reregistration_keeps_the_maps_with_the_shorter_round_trip_or_the_clearer_agre
         }
     }
     println!("mean NGE {mean:.4}");
-    // with the fusion (docs/registration.md section 40) every start reports its disputed patches, and at
-    // most that many taken from the first maps
-    let fusing = MatchOptions { reregister_gate: Some(0.0), reregister_rounds: 1, reregister_fusion: Some(0.002), ..small_options() };
+    // with the fusion (docs/registration.md section 40): a start that passes on its own is left as it is,
+    // a failing one is fused with the round's first maps and tested again (at 0.002 sqrt(area) the two maps'
+    // small differences are disputed too, so the fusion has patches to decide)
+    let fusing = MatchOptions { reregister_gate: Some(0.0), reregister_rounds: 3, reregister_steps: steps.clone(), reregister_fusion: Some(0.002), ..small_options() };
     let fused = run(&a, &b, &fusing, &Progress::none()).expect("run");
-    for t in &fused.report.reregistration[0].trials {
-        assert!(t.fused_patches.1 <= t.fused_patches.0, "start {}: {:?}", t.step, t.fused_patches);
+    let mut fused_any = false;
+    for (k, report) in fused.report.reregistration.iter().enumerate() {
+        for t in &report.trials {
+            match t.fused_patches {
+                None => assert!(t.passes, "round {k}, start {}: a failing start was not fused", t.step),
+                Some((patches, from_first)) => {
+                    assert!(from_first <= patches, "round {k}, start {}: {patches} / {from_first}", t.step);
+                    assert!(from_first > 0 || !t.passes, "round {k}, start {}: passed with its own maps after failing", t.step);
+                    fused_any |= from_first > 0;
+                }
+            }
+        }
     }
-    // at 0.002 sqrt(area) the two maps' small differences are disputed too, so the fusion has patches to decide
-    assert!(fused.report.reregistration[0].trials.iter().any(|t| t.fused_patches.0 > 0), "no disputed patch at 0.002");
+    // the rounds before the first failing start are the unfused run's
+    let first_fail = rounds.iter().position(|r| r.trials.iter().any(|t| !t.passes)).unwrap_or(rounds.len());
+    for k in 0..first_fail.min(fused.report.reregistration.len()) {
+        let strip = |r: &cubecorr::pipeline::ReregistrationReport| r.trials.iter().map(|t| (t.round_trip, t.agreement, t.passes, t.kept)).collect::<Vec<_>>();
+        assert_eq!(strip(&fused.report.reregistration[k]), strip(&rounds[k]), "round {k}: every start passed, yet the fusion changed it");
+    }
     let (fused_mean, _) = mean_nge(&b, &fused, &truth);
-    println!("with the fusion: mean NGE {fused_mean:.4}, trials {:?}", fused.report.reregistration[0].trials.iter().map(|t| t.fused_patches).collect::<Vec<_>>());
+    println!("with the fusion: mean NGE {fused_mean:.4}, first failing round {first_fail}, patches fused: {fused_any}");
     assert!(fused_mean < 0.05, "mean NGE {fused_mean} with the fusion");
     let last = rounds.last().unwrap();
     let returned = if last.kept { last.round_trips.1.unwrap() } else { last.round_trips.0 };

@@ -31,9 +31,9 @@ pub struct FusedMap {
 }
 
 /// Fuses `first` and `second` (each `from.len()` indices into `onto`), as described in the
-/// [module documentation](self). `from` and `onto` are the two meshes' vertex positions at unit area (any
-/// consistent unit for each), `neighbours` the `from` mesh's edge neighbours (one list per vertex),
-/// `threshold` the disagreement, in the `onto` positions' units, past which a vertex is disputed.
+/// [module documentation](self). `from` and `onto` are the two meshes' vertex positions, both scaled to unit
+/// area (the score compares their edge lengths), `neighbours` the `from` mesh's edge neighbours (one list
+/// per vertex), `threshold` the disagreement, in units of `sqrt(area)`, past which a vertex is disputed.
 ///
 /// # Panics
 /// If the lengths differ or an index is out of range (checked by the pipeline before).
