@@ -263,6 +263,11 @@ impl<'a> MeshSampler<'a> {
     }
 }
 
+/// A vertex seen from one cube face: its height over the face's plane (the dot product with the face's
+/// normal, unit sphere), its gnomonic coordinates `(a, b)` on that plane, and its continuous pixel
+/// coordinates `(x, y)` (NaN at or behind the face's horizon, height <= 0.05).
+type FaceProjection = (Real, (Real, Real), (Real, Real));
+
 impl MeshSampler<'_> {
     /// Samples the channels at every pixel centre of the 6 extended faces of `cube` (an image stack
     /// `[face][channel][y][x]`), with the same values as [`MeshSampler::sample`] at each pixel direction but
@@ -289,7 +294,7 @@ impl MeshSampler<'_> {
             // coordinates (`px`, an arctangent each on the equi-angular projection), once per vertex rather
             // than once per corner of every triangle (the same values; those of vertices at or behind the
             // face's horizon are never read, their pixel coordinates not computed)
-            let projected: Vec<(Real, (Real, Real), (Real, Real))> = self
+            let projected: Vec<FaceProjection> = self
                 .positions
                 .iter()
                 .map(|p| {
