@@ -295,9 +295,11 @@ pub struct MatchOptions {
     /// ([`crate::refine::map_fusion`]): where the two send a vertex more than this far apart (units of
     /// sqrt(area) of the shape mapped onto), patch by patch, the map that keeps the mesh's edge lengths
     /// better is taken, the start's maps elsewhere, and the fused maps take the test in the start's place.
-    /// A start that passes on its own is left as it is. `None` = no fusion (the default). A re-registered
-    /// start is often better over most of the shape and sends one patch to its mirror part, where the first
-    /// maps were right (Sumner lion-03 -> lion-04: a paw); docs/registration.md section 40.
+    /// A start that passes on its own is left as it is. `None` = no fusion. Default **`Some(0.15)`**. A
+    /// re-registered start is often better over most of the shape and sends one patch to its mirror part,
+    /// where the first maps were right (Sumner lion-03 -> lion-04: a paw); docs/registration.md sections 40
+    /// and 41: at 0.15, of the 50 Sumner pairs with a failing start 6 better by more than 0.001 (lion class
+    /// mean 0.0110 -> 0.0094) and 1 worse (lion-03 -> lion-07 0.0086 -> 0.0101); no TOSCA map changed.
     pub reregister_fusion: Option<f64>,
     /// Parameters of the ZoomOut refinement of the returned maps ([`crate::refine::ZoomOutOptions`]).
     /// [`prepare`] solves for `max(hks_eigenpairs, zoomout.k_end)` eigenpairs when the refinement is
@@ -387,7 +389,7 @@ impl Default for MatchOptions {
             reregister_hks_tolerance: 0.01,
             reregister_round_trip_hks_tolerance: Some(0.02),
             reregister_steps: vec![1.0, 0.5],
-            reregister_fusion: None,
+            reregister_fusion: Some(0.15),
             zoomout: ZoomOutOptions::default(),
             selection_zoomout: selection_zoomout_default(),
         }
@@ -1061,18 +1063,22 @@ fn refined_pair_maps(
     })
 }
 
+/// A mesh's vertex positions scaled to unit total area ([`TriMesh::unit_area_normalization`]'s
+/// scale; not centred, as only distances are taken from them): length n, unit sqrt(area).
+fn unit_area_positions(mesh: &TriMesh) -> Vec<Vec3> {
+    let scale = mesh.unit_area_normalization().scale;
+    mesh.positions.iter().map(|&p| p * scale).collect()
+}
+
 /// `second` fused with `first` in both directions ([`MatchOptions::reregister_fusion`],
-/// [`refine::fuse_vertex_maps`]), with the meshes at unit area; returns the fused maps and
-/// [`ReregistrationTrial::fused_patches`]. The surface points follow the fused vertex maps.
-fn fused_pair_maps(first: &PairMaps, second: &PairMaps, source: &TriMesh, target: &TriMesh, bases: &(SpectralBasis, SpectralBasis), threshold: f64) -> (PairMaps, (usize, usize)) {
-    let unit = |m: &TriMesh| {
-        let s = 1.0 / m.area().sqrt();
-        m.positions.iter().map(|&p| p * s).collect::<Vec<Vec3>>()
-    };
-    let (xs, xt) = (unit(source), unit(target));
+/// [`refine::fuse_vertex_maps`]); `unit` holds the source's and the target's positions at unit area
+/// ([`unit_area_positions`]). Returns the fused maps and [`ReregistrationTrial::fused_patches`]. The
+/// surface points follow the fused vertex maps.
+fn fused_pair_maps(first: &PairMaps, second: &PairMaps, source: &TriMesh, target: &TriMesh, unit: &(Vec<Vec3>, Vec<Vec3>), bases: &(SpectralBasis, SpectralBasis), threshold: f64) -> (PairMaps, (usize, usize)) {
+    let (xs, xt) = unit;
     let (fwd, bwd) = crate::parallel::both(
-        || refine::fuse_vertex_maps(&first.forward_vertices, &second.forward_vertices, &xs, &xt, &bases.0.neighbours, threshold),
-        || refine::fuse_vertex_maps(&first.backward_vertices, &second.backward_vertices, &xt, &xs, &bases.1.neighbours, threshold),
+        || refine::fuse_vertex_maps(&first.forward_vertices, &second.forward_vertices, xs, xt, &bases.0.neighbours, threshold),
+        || refine::fuse_vertex_maps(&first.backward_vertices, &second.backward_vertices, xt, xs, &bases.1.neighbours, threshold),
     );
     let patches = (fwd.patches + bwd.patches, fwd.from_first + bwd.from_first);
     let maps = PairMaps {
@@ -1884,6 +1890,8 @@ pub async fn match_prepared_async(
             Some(gate) => (gate, options.reregister_rounds),
             None => (f64::INFINITY, 0),
         };
+        // the meshes' positions at unit area, made on the first fusion ([`fused_pair_maps`])
+        let mut unit_positions: Option<(Vec<Vec3>, Vec<Vec3>)> = None;
         while reregistration.len() < rounds {
             // each round its share of the stage's progress
             let at = |f: f64| (reregistration.len() as f64 + f) / rounds as f64;
@@ -1927,7 +1935,8 @@ pub async fn match_prepared_async(
                     let mut fused_patches = None;
                     // a start that fails the test is fused with the round's first maps and tested again
                     if let Some(threshold) = options.reregister_fusion.filter(|_| !passes) {
-                        let (fused, patches) = fused_pair_maps(&maps, &refined, source, target, &bases, threshold);
+                        let unit = unit_positions.get_or_insert_with(|| (unit_area_positions(source), unit_area_positions(target)));
+                        let (fused, patches) = fused_pair_maps(&maps, &refined, source, target, unit, &bases, threshold);
                         fused_patches = Some(patches);
                         if patches.1 > 0 {
                             (after, new, passes) = test(&fused);

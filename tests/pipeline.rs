@@ -78,7 +78,7 @@ fn reregistration_keeps_the_maps_with_the_shorter_round_trip_or_the_clearer_agre
         true
     };
     let steps = vec![1.0, 0.5];
-    let always = run(&a, &b, &MatchOptions { reregister_gate: Some(0.0), reregister_rounds: 3, reregister_steps: steps.clone(), ..small_options() }, &Progress::new(&record)).expect("run");
+    let always = run(&a, &b, &MatchOptions { reregister_gate: Some(0.0), reregister_rounds: 3, reregister_steps: steps.clone(), reregister_fusion: None, ..small_options() }, &Progress::new(&record)).expect("run");
     let fractions = fractions.into_inner();
     assert!(fractions.windows(2).all(|w| w[0] <= w[1]) && fractions.last() == Some(&1.0), "re-registration progress {fractions:?}");
     let rounds = &always.report.reregistration;
@@ -140,14 +140,26 @@ fn reregistration_keeps_the_maps_with_the_shorter_round_trip_or_the_clearer_agre
             }
         }
     }
-    // the rounds before the first failing start are the unfused run's
+    // the first round starts from the same maps with and without the fusion: a start that passed unfused is
+    // the same start fused, one that failed was fused
+    let (plain_first, fused_first) = (&rounds[0], fused.report.reregistration.first().expect("a first round"));
+    assert_eq!(plain_first.round_trips.0, fused_first.round_trips.0, "the first round started from other maps");
+    for (p, f) in plain_first.trials.iter().zip(&fused_first.trials) {
+        if p.passes {
+            assert_eq!((f.round_trip, f.agreement, f.passes, f.fused_patches), (p.round_trip, p.agreement, true, None), "start {}: passed, yet the fusion changed it", p.step);
+        } else {
+            assert!(f.fused_patches.is_some(), "start {}: failed unfused and was not fused", p.step);
+        }
+    }
+    // and the rounds before the first failing start are the unfused run's
     let first_fail = rounds.iter().position(|r| r.trials.iter().any(|t| !t.passes)).unwrap_or(rounds.len());
     for k in 0..first_fail.min(fused.report.reregistration.len()) {
         let strip = |r: &cubecorr::pipeline::ReregistrationReport| r.trials.iter().map(|t| (t.round_trip, t.agreement, t.passes, t.kept)).collect::<Vec<_>>();
         assert_eq!(strip(&fused.report.reregistration[k]), strip(&rounds[k]), "round {k}: every start passed, yet the fusion changed it");
     }
     let (fused_mean, _) = mean_nge(&b, &fused, &truth);
-    println!("with the fusion: mean NGE {fused_mean:.4}, first failing round {first_fail}, patches fused: {fused_any}");
+    let first_trials = |r: &cubecorr::pipeline::ReregistrationReport| r.trials.iter().map(|t| t.passes).collect::<Vec<_>>();
+    println!("with the fusion: mean NGE {fused_mean:.4}, first failing round {first_fail}, first round passes {:?}, patches fused: {fused_any}", first_trials(plain_first));
     assert!(fused_mean < 0.05, "mean NGE {fused_mean} with the fusion");
     let last = rounds.last().unwrap();
     let returned = if last.kept { last.round_trips.1.unwrap() } else { last.round_trips.0 };
@@ -308,9 +320,10 @@ fn bad_options_are_errors() {
         assert!(MatchOptions::from_json(&format!(r#"{{"reregister_steps":{bad}}}"#)).is_err(), "{bad}");
     }
     // the fusion of a re-registered start with the round's first maps (docs/registration.md section 40):
-    // off by default, a positive finite distance when on
-    assert_eq!(MatchOptions::default().reregister_fusion, None);
-    assert!(MatchOptions::from_json(r#"{"reregister_fusion":0.15}"#).is_ok());
+    // 0.15 sqrt(area) by default, a positive finite distance, or null for none
+    assert_eq!(MatchOptions::default().reregister_fusion, Some(0.15));
+    assert_eq!(MatchOptions::from_json(r#"{"reregister_fusion":null}"#).expect("null").reregister_fusion, None);
+    assert!(MatchOptions::from_json(r#"{"reregister_fusion":0.3}"#).is_ok());
     for bad in ["0", "-0.1"] {
         assert!(MatchOptions::from_json(&format!(r#"{{"reregister_fusion":{bad}}}"#)).is_err(), "{bad}");
     }

@@ -12,7 +12,9 @@
 //! cat1. michael11 -> michael16 needs a quarter turn (`MatchOptions::quarter_turns`, off by default, section
 //! 29), which the refined distortion witnesses; on cat10 -> cat9 it does not, and the quarter turn the
 //! curvature prefers is refused. On Sumner lion-05 -> lion-04 the re-registration's curvature agreement
-//! prefers maps whose HKS agreement fell past its bound, and they are refused (section 36). Run:
+//! prefers maps whose HKS agreement fell past its bound, and they are refused (section 36); fused with the
+//! first maps (`MatchOptions::reregister_fusion`, on by default) the refused start mends the pair (section
+//! 40). Run:
 //! `cargo test --test selection -- --nocapture`.
 
 use std::path::PathBuf;
@@ -361,9 +363,10 @@ fn the_curvature_agreement_keeps_no_maps_whose_hks_agreement_fell_by_more_than_i
     // Sumner lion-05 -> lion-04 (identity ground truth): the start from halfway raises the curvature
     // agreement by about 0.16 while the HKS agreement falls by 0.0189. Under the old bound of 0.02 those
     // maps were kept: mean NGE 0.0237 but p99 0.247, a patch sent astray; refused, the first maps stay
-    // (measured 0.0328, p99 0.114; docs/registration.md section 36)
+    // (measured 0.0328, p99 0.114; docs/registration.md section 36). Without the fusion of a failing start
+    // (`reregister_fusion`), which mends that patch (see the next test)
     let Some((src, tgt)) = sumner_pair("lion-05", "lion-04") else { return };
-    let options = MatchOptions::default();
+    let options = MatchOptions { reregister_fusion: None, ..MatchOptions::default() };
     let (rise, bound) = (options.reregister_curvature_rise.expect("on by default"), options.reregister_hks_tolerance);
     let r = run(&src, &tgt, &options, &Progress::none()).expect("match");
     let e = evaluate_forward(&tgt, &r.forward, &vec![false; r.forward.len()], &GroundTruth::Identity, &Progress::none()).expect("evaluate");
@@ -375,9 +378,30 @@ fn the_curvature_agreement_keeps_no_maps_whose_hks_agreement_fell_by_more_than_i
     let fall = |t: &cubecorr::pipeline::ReregistrationTrial| old.hks - t.agreement.hks;
     let between = round.trials.iter().find(|t| t.agreement.curvature - old.curvature > rise && fall(t) > bound && fall(t) <= 0.02);
     let refused = between.expect("no start raises the curvature agreement with the HKS agreement falling by 0.01-0.02");
-    assert!(!refused.passes && !refused.kept, "{refused:?}");
+    assert!(!refused.passes && !refused.kept && refused.fused_patches.is_none(), "{refused:?}");
     assert!(e.all.p99 < 0.15, "p99 NGE {} (the maps the curvature agreement prefers were kept?)", e.all.p99);
     assert!(e.all.mean < 0.04, "mean NGE {}", e.all.mean);
+}
+
+#[test]
+fn a_refused_start_fused_with_the_first_maps_mends_lion05_to_lion04() {
+    // the same pair with the defaults: each start that fails the keep test on its own is fused with the
+    // round's first maps (`reregister_fusion` 0.15 sqrt(area)); the patches where the two disagree take the
+    // map that keeps the edge lengths better, and the fused maps take the test. Measured: both starts fused
+    // and passing, the full step's kept (2 patches, both from the first maps); mean NGE 0.0328 -> 0.0112,
+    // p99 0.114 -> 0.064 (docs/registration.md sections 40-41)
+    let Some((src, tgt)) = sumner_pair("lion-05", "lion-04") else { return };
+    let options = MatchOptions::default();
+    assert!(options.reregister_fusion.is_some(), "the fusion is on by default");
+    let r = run(&src, &tgt, &options, &Progress::none()).expect("match");
+    let e = evaluate_forward(&tgt, &r.forward, &vec![false; r.forward.len()], &GroundTruth::Identity, &Progress::none()).expect("evaluate");
+    let round = r.report.reregistration.first().expect("lion-05 -> lion-04 is over the re-registration gate");
+    println!("lion-05 -> lion-04 with the fusion: mean NGE {:.4}, p99 {:.4}; trials {:?}", e.all.mean, e.all.p99, round.trials);
+    let kept = round.trials.iter().find(|t| t.kept).expect("a start is kept in the first round");
+    let (patches, from_first) = kept.fused_patches.expect("the kept start was fused");
+    assert!(0 < from_first && from_first <= patches, "{kept:?}");
+    assert!(e.all.mean < 0.019, "mean NGE {} (the target is 0.019)", e.all.mean);
+    assert!(e.all.p99 < 0.1, "p99 NGE {}", e.all.p99);
 }
 
 /// `m` turned by `angle` radians about `axis`, scaled by `scale` and shifted by `shift`.
