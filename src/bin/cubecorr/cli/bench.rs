@@ -348,6 +348,9 @@ fn run_pair(
 /// `first rt=R c=C h=H|step=S rt=R c=C h=H pass|...` with the mean round trip `rt` and the curvature `c` and
 /// HKS `h` agreements of each, and `pass`, `kept` or `fail` (`fail_hks` for a shorter round trip refused
 /// for the HKS agreement's fall, `MatchOptions::reregister_round_trip_hks_tolerance`); empty under the gate.
+/// A start fused with the first maps (`MatchOptions::reregister_fusion`; it failed on its own) has
+/// ` fused=P/F` before its verdict, `P` disputed patches of which `F` were taken from the first maps, and
+/// its figures are the fused maps'.
 fn start_figures(r: &ReregistrationReport) -> String {
     let Some((old, _)) = r.agreements else { return String::new() };
     let mut out = format!("first rt={:.5} c={:.4} h={:.4}", r.round_trips.0, old.curvature, old.hks);
@@ -358,7 +361,11 @@ fn start_figures(r: &ReregistrationReport) -> String {
             (false, false) if t.round_trip < r.round_trips.0 => "fail_hks",
             (false, false) => "fail",
         };
-        let _ = write!(out, "|step={} rt={:.5} c={:.4} h={:.4} {verdict}", t.step, t.round_trip, t.agreement.curvature, t.agreement.hks);
+        let _ = write!(out, "|step={} rt={:.5} c={:.4} h={:.4} ", t.step, t.round_trip, t.agreement.curvature, t.agreement.hks);
+        if let Some((patches, from_first)) = t.fused_patches {
+            let _ = write!(out, "fused={patches}/{from_first} ");
+        }
+        out.push_str(verdict);
     }
     out
 }
