@@ -295,11 +295,14 @@ pub struct MatchOptions {
     /// ([`crate::refine::map_fusion`]): where the two send a vertex more than this far apart (units of
     /// sqrt(area) of the shape mapped onto), patch by patch, the map that keeps the mesh's edge lengths
     /// better is taken, the start's maps elsewhere, and the fused maps take the test in the start's place.
-    /// A start that passes on its own is left as it is. `None` = no fusion. Default **`Some(0.15)`**. A
+    /// A start that passes on its own is left as it is. `None` = no fusion. Default **`Some(0.08)`**. A
     /// re-registered start is often better over most of the shape and sends one patch to its mirror part,
-    /// where the first maps were right (Sumner lion-03 -> lion-04: a paw); docs/registration.md sections 40
-    /// and 41: at 0.15, of the 50 Sumner pairs with a failing start 6 better by more than 0.001 (lion class
-    /// mean 0.0110 -> 0.0094) and 1 worse (lion-03 -> lion-07 0.0086 -> 0.0101); no TOSCA map changed.
+    /// where the first maps were right (Sumner lion-03 -> lion-04: a paw); docs/registration.md sections
+    /// 40-42: at 0.15, of the 50 Sumner pairs with a failing start 6 better by more than 0.001 (lion class
+    /// mean 0.0110 -> 0.0094) and 1 worse (lion-03 -> lion-07 0.0086 -> 0.0101); at 0.08 (the slide of the
+    /// first maps is disputed too, patch by patch) 7 lion pairs better again than at 0.15, none worse (lion
+    /// class 0.0091; lion-06 -> lion-04 p99 0.175 -> 0.149), no Sumner cat map changed and one TOSCA map
+    /// (victoria23 -> victoria24 0.0159 -> 0.0163).
     pub reregister_fusion: Option<f64>,
     /// Parameters of the ZoomOut refinement of the returned maps ([`crate::refine::ZoomOutOptions`]).
     /// [`prepare`] solves for `max(hks_eigenpairs, zoomout.k_end)` eigenpairs when the refinement is
@@ -389,7 +392,7 @@ impl Default for MatchOptions {
             reregister_hks_tolerance: 0.01,
             reregister_round_trip_hks_tolerance: Some(0.02),
             reregister_steps: vec![1.0, 0.5],
-            reregister_fusion: Some(0.15),
+            reregister_fusion: Some(0.08),
             zoomout: ZoomOutOptions::default(),
             selection_zoomout: selection_zoomout_default(),
         }

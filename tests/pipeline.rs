@@ -320,8 +320,8 @@ fn bad_options_are_errors() {
         assert!(MatchOptions::from_json(&format!(r#"{{"reregister_steps":{bad}}}"#)).is_err(), "{bad}");
     }
     // the fusion of a re-registered start with the round's first maps (docs/registration.md section 40):
-    // 0.15 sqrt(area) by default, a positive finite distance, or null for none
-    assert_eq!(MatchOptions::default().reregister_fusion, Some(0.15));
+    // 0.08 sqrt(area) by default, a positive finite distance, or null for none
+    assert_eq!(MatchOptions::default().reregister_fusion, Some(0.08));
     assert_eq!(MatchOptions::from_json(r#"{"reregister_fusion":null}"#).expect("null").reregister_fusion, None);
     assert!(MatchOptions::from_json(r#"{"reregister_fusion":0.3}"#).is_ok());
     for bad in ["0", "-0.1"] {

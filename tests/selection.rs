@@ -14,7 +14,7 @@
 //! curvature prefers is refused. On Sumner lion-05 -> lion-04 the re-registration's curvature agreement
 //! prefers maps whose HKS agreement fell past its bound, and they are refused (section 36); fused with the
 //! first maps (`MatchOptions::reregister_fusion`, on by default) the refused start mends the pair (section
-//! 40). Run:
+//! 40); at the default threshold a fused start also lowers lion-06 -> lion-04 (section 42). Run:
 //! `cargo test --test selection -- --nocapture`.
 
 use std::path::PathBuf;
@@ -386,10 +386,11 @@ fn the_curvature_agreement_keeps_no_maps_whose_hks_agreement_fell_by_more_than_i
 #[test]
 fn a_refused_start_fused_with_the_first_maps_mends_lion05_to_lion04() {
     // the same pair with the defaults: each start that fails the keep test on its own is fused with the
-    // round's first maps (`reregister_fusion` 0.15 sqrt(area)); the patches where the two disagree take the
-    // map that keeps the edge lengths better, and the fused maps take the test. Measured: both starts fused
-    // and passing, the full step's kept (2 patches, both from the first maps); mean NGE 0.0328 -> 0.0112,
-    // p99 0.114 -> 0.064 (docs/registration.md sections 40-41)
+    // round's first maps (`reregister_fusion`, 0.08 sqrt(area) by default); the patches where the two
+    // disagree take the map that keeps the edge lengths better, and the fused maps take the test. Measured:
+    // both starts fused and passing, the full step's kept (at 0.15: 2 patches, both from the first maps; at
+    // 0.08: 24, 2 of them from the first maps); mean NGE 0.0328 -> 0.0112, p99 0.114 -> 0.064
+    // (docs/registration.md sections 40-42)
     let Some((src, tgt)) = sumner_pair("lion-05", "lion-04") else { return };
     let options = MatchOptions::default();
     assert!(options.reregister_fusion.is_some(), "the fusion is on by default");
@@ -402,6 +403,25 @@ fn a_refused_start_fused_with_the_first_maps_mends_lion05_to_lion04() {
     assert!(0 < from_first && from_first <= patches, "{kept:?}");
     assert!(e.all.mean < 0.019, "mean NGE {} (the target is 0.019)", e.all.mean);
     assert!(e.all.p99 < 0.1, "p99 NGE {}", e.all.p99);
+}
+
+#[test]
+fn a_fused_start_with_a_shorter_round_trip_lowers_lion06_to_lion04() {
+    // Sumner lion-06 -> lion-04, the pair with the longest tail of the Sumner set: every re-registered start
+    // fails the keep test on its own, and fused at 0.15 sqrt(area) too (mean NGE 0.0567, p99 0.175). At the
+    // default 0.08 the first maps' slide is disputed as well, patch by patch, and the full step's fused maps
+    // pass for a shorter round trip without an HKS fall (0.00680 -> 0.00626; measured: 6 patches, 4 from
+    // the first maps; mean NGE 0.0472, p99 0.149; docs/registration.md section 42).
+    let Some((src, tgt)) = sumner_pair("lion-06", "lion-04") else { return };
+    let r = run(&src, &tgt, &MatchOptions::default(), &Progress::none()).expect("match");
+    let e = evaluate_forward(&tgt, &r.forward, &vec![false; r.forward.len()], &GroundTruth::Identity, &Progress::none()).expect("evaluate");
+    let round = r.report.reregistration.first().expect("lion-06 -> lion-04 is over the re-registration gate");
+    println!("lion-06 -> lion-04: mean NGE {:.4}, p99 {:.4}; trials {:?}", e.all.mean, e.all.p99, round.trials);
+    let kept = round.trials.iter().find(|t| t.kept).expect("a start is kept in the first round");
+    let (patches, from_first) = kept.fused_patches.expect("the kept start was fused");
+    assert!(0 < from_first && from_first < patches, "{kept:?}");
+    assert!(e.all.mean < 0.052, "mean NGE {} (0.0567 with the fusion at 0.15)", e.all.mean);
+    assert!(e.all.p99 < 0.16, "p99 NGE {} (0.175 with the fusion at 0.15)", e.all.p99);
 }
 
 /// `m` turned by `angle` radians about `axis`, scaled by `scale` and shifted by `shift`.
