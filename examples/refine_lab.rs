@@ -79,7 +79,7 @@ fn main() {
             let run = |f: &[usize], b: &[usize], w: f64| {
                 let z = ZoomOutOptions { anchor_weight: w, ..zo.clone() };
                 let t = std::time::Instant::now();
-                let m = zoomout_pair(&bs, &bt, f, b, Some(anchors), &z, &Progress::none(), "z").unwrap().0.vertices;
+                let m = zoomout_pair(&bs, &bt, f, b, Some(anchors), None, &z, &Progress::none(), "z").unwrap().0.vertices;
                 println!("  ({:.2} s)", t.elapsed().as_secs_f64());
                 m
             };
@@ -91,9 +91,9 @@ fn main() {
                 let moved: Vec<_> = (0..ms.vertex_count()).map(|i| result.target_sphere[i]).collect();
                 let oracle = Anchors { source: &moved, target: &result.target_sphere };
                 let z = ZoomOutOptions { anchor_weight: w, reanchor_passes: 0, ..zo.clone() };
-                let m = zoomout_pair(&bs, &bt, &result.forward_vertices, &result.backward_vertices, Some(oracle), &z, &Progress::none(), "z").unwrap().0.vertices;
+                let m = zoomout_pair(&bs, &bt, &result.forward_vertices, &result.backward_vertices, Some(oracle), None, &z, &Progress::none(), "z").unwrap().0.vertices;
                 line(&format!("k {label}: truth anchors"), &m);
-                let m = zoomout_pair(&bs, &bt, &ident_f, &ident_b, Some(oracle), &z, &Progress::none(), "z").unwrap().0.vertices;
+                let m = zoomout_pair(&bs, &bt, &ident_f, &ident_b, Some(oracle), None, &z, &Progress::none(), "z").unwrap().0.vertices;
                 line(&format!("k {label}: truth anchors+start"), &m);
             }
             let passes: usize = env("REANCHOR", 0);
@@ -113,7 +113,7 @@ fn main() {
                     let moved: Vec<_> = if p == 0 { result.source_sphere.clone() } else { (0..ms.vertex_count()).map(|i| result.target_sphere[f[i]]).collect() };
                     let a = Anchors { source: &moved, target: &result.target_sphere };
                     let t = std::time::Instant::now();
-                    let (rf, rb) = zoomout_pair(&bs, &bt, &f, &b, Some(a), if p == 0 { &z0 } else if p == passes { &z1 } else { &z_mid }, &Progress::none(), "z").unwrap();
+                    let (rf, rb) = zoomout_pair(&bs, &bt, &f, &b, Some(a), None, if p == 0 { &z0 } else if p == passes { &z1 } else { &z_mid }, &Progress::none(), "z").unwrap();
                     f = rf.vertices;
                     b = rb.vertices;
                     line(&format!("k {label}: reanchor pass {p} ({:.2} s)", t.elapsed().as_secs_f64()), &f);
@@ -129,7 +129,7 @@ fn main() {
                         ..zo.clone()
                     };
                     let t = std::time::Instant::now();
-                    let m = zoomout_pair(&bs, &bt, &result.forward_vertices, &result.backward_vertices, Some(anchors), &z, &Progress::none(), "z").unwrap().0.vertices;
+                    let m = zoomout_pair(&bs, &bt, &result.forward_vertices, &result.backward_vertices, Some(anchors), None, &z, &Progress::none(), "z").unwrap().0.vertices;
                     line(&format!("k {label}: {passes} passes ({:.2} s)", t.elapsed().as_secs_f64()), &m);
                 }
             }

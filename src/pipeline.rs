@@ -25,7 +25,7 @@ use crate::optical_flow::pyramid::FlowProblem;
 use crate::optical_flow::{self, GridKind, RegistrationOptions};
 use crate::operators::eigen::EigenPairs;
 use crate::operators::{smoothed_mean_curvature, CURVATURE_SMOOTHING};
-use crate::refine::{self, Anchors, SpectralBasis, ZoomOutOptions};
+use crate::refine::{self, Anchors, Descriptors, SpectralBasis, ZoomOutOptions};
 use crate::sphere::count_inverted;
 use crate::sphere::{sphere_map, SphereDiagnostics, SphereMapOptions};
 use crate::{Error, Progress, Result, TriMesh};
@@ -322,7 +322,10 @@ pub struct MatchOptions {
 /// The default of [`MatchOptions::selection_zoomout`]: one pass of 20 ... 100 eigenfunctions by 10, every
 /// search exact and by the forward residual alone, anchor weight 5 (the refinement the selection was
 /// measured with, docs/registration.md sections 11-16; the symmetric search of section 35 was not measured
-/// in the selection).
+/// in the selection), and no descriptor term: the selection scores each candidate by the curvature
+/// agreement of these maps, which a search pulled by the curvature raises for every candidate alike
+/// (docs/registration.md section 43: with it Sumner lion-06 -> lion-04 chose a wrong candidate, mean NGE
+/// 0.388).
 pub fn selection_zoomout_default() -> ZoomOutOptions {
     ZoomOutOptions {
         k_end: 100,
@@ -330,6 +333,7 @@ pub fn selection_zoomout_default() -> ZoomOutOptions {
         descent_from: usize::MAX,
         reanchor_passes: 0,
         symmetric_search: false,
+        descriptor_weight: 0.0,
         ..ZoomOutOptions::default()
     }
 }
@@ -1041,8 +1045,9 @@ fn nearest_pair_maps(reg: &optical_flow::Registration, source: &TriMesh, target:
 }
 
 /// `maps` from `source` to `target` refined by ZoomOut ([`refine::zoomout_pair`]) in the shapes' spectral
-/// `bases` (source, target), anchored on the registered spheres of `reg`; vertex maps, so each point is its
-/// vertex.
+/// `bases` (source, target), anchored on the registered spheres of `reg`, with the descriptor term of
+/// `descriptors` (source's, target's; [`curvature_descriptors`]) when given; vertex maps, so each point is
+/// its vertex.
 #[allow(clippy::too_many_arguments)]
 fn refined_pair_maps(
     maps: &PairMaps,
@@ -1050,13 +1055,24 @@ fn refined_pair_maps(
     source: &TriMesh,
     target: &TriMesh,
     bases: &(SpectralBasis, SpectralBasis),
+    descriptors: Option<&(Vec<f64>, Vec<f64>)>,
     zoomout: &ZoomOutOptions,
     progress: &Progress,
     stage: &str,
 ) -> Result<PairMaps> {
     let anchors = Anchors { source: &reg.src_positions, target: &reg.tgt_positions };
-    let (fwd, bwd) =
-        refine::zoomout_pair(&bases.0, &bases.1, &maps.forward_vertices, &maps.backward_vertices, Some(anchors), zoomout, progress, stage)?;
+    let descriptors = descriptors.map(|(s, t)| Descriptors { source: s, target: t, dims: 1 });
+    let (fwd, bwd) = refine::zoomout_pair(
+        &bases.0,
+        &bases.1,
+        &maps.forward_vertices,
+        &maps.backward_vertices,
+        Some(anchors),
+        descriptors,
+        zoomout,
+        progress,
+        stage,
+    )?;
     Ok(PairMaps {
         forward: refine::vertex_points(&fwd.vertices, target),
         forward_vertices: fwd.vertices,
@@ -1065,6 +1081,23 @@ fn refined_pair_maps(
         changed: (fwd.changed, bwd.changed),
     })
 }
+
+/// The descriptors of the refinement's descriptor term ([`ZoomOutOptions::descriptor_weight`]) from the
+/// smoothed mean curvatures of both shapes (#Vs and #Vt, [`smoothed_mean_curvature`] at
+/// [`CURVATURE_SMOOTHING`], units of 1/sqrt(area)): standardised over both shapes together (one mean and one
+/// standard deviation over all #Vs + #Vt vertices, each vertex counted once), then clamped to +-3 standard
+/// deviations, so that a few sharp tips do not outweigh the rest. The curvatures are those of the
+/// unit-area copies, so the descriptors do not change with the inputs' scale. One column each.
+fn curvature_descriptors(source: &[f64], target: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let count = (source.len() + target.len()).max(1) as f64;
+    let mean = source.iter().chain(target).sum::<f64>() / count;
+    let spread = (source.iter().chain(target).map(|x| (x - mean) * (x - mean)).sum::<f64>() / count).sqrt().max(f64::MIN_POSITIVE);
+    let standardised = |v: &[f64]| v.iter().map(|x| ((x - mean) / spread).clamp(-CURVATURE_DESCRIPTOR_CLAMP, CURVATURE_DESCRIPTOR_CLAMP)).collect();
+    (standardised(source), standardised(target))
+}
+
+/// Where [`curvature_descriptors`] clamps the standardised curvature, in standard deviations.
+const CURVATURE_DESCRIPTOR_CLAMP: f64 = 3.0;
 
 /// A mesh's vertex positions scaled to unit total area ([`TriMesh::unit_area_normalization`]'s
 /// scale; not centred, as only distances are taken from them): length n, unit sqrt(area).
@@ -1395,7 +1428,7 @@ pub fn refined_vertex_map(
     let (_, forward) = nearest_maps(src_sphere, &MeshLocator::try_new(tgt_sphere, &target.faces)?);
     let (_, backward) = nearest_maps(tgt_sphere, &MeshLocator::try_new(src_sphere, &source.faces)?);
     let anchors = Anchors { source: src_sphere, target: tgt_sphere };
-    let (refined, _) = refine::zoomout_pair(src_basis, tgt_basis, &forward, &backward, Some(anchors), zoomout, &Progress::none(), STAGE_REFINEMENT)?;
+    let (refined, _) = refine::zoomout_pair(src_basis, tgt_basis, &forward, &backward, Some(anchors), None, zoomout, &Progress::none(), STAGE_REFINEMENT)?;
     Ok(refined.vertices)
 }
 
@@ -1887,7 +1920,17 @@ pub async fn match_prepared_async(
     let mut reregistration = Vec::new();
     if options.refinement == Refinement::Zoomout {
         let bases = bases.take().unwrap_or_else(|| spectral_bases(src, tgt));
-        maps = refined_pair_maps(&maps, &reg, source, target, &bases, &options.zoomout, progress, STAGE_REFINEMENT)?;
+        // the refinement's descriptors, from the curvatures the selection and the re-registration use too
+        let descriptors = if options.zoomout.descriptor_weight > 0.0 {
+            let (hs, ht) = match &curvatures {
+                Some(c) => c,
+                None => curvatures.insert(curvatures_of()?),
+            };
+            Some(curvature_descriptors(hs, ht))
+        } else {
+            None
+        };
+        maps = refined_pair_maps(&maps, &reg, source, target, &bases, descriptors.as_ref(), &options.zoomout, progress, STAGE_REFINEMENT)?;
         timer.mark(STAGE_REFINEMENT);
         let (gate, rounds) = match options.reregister_gate {
             Some(gate) => (gate, options.reregister_rounds),
@@ -1928,7 +1971,7 @@ pub async fn match_prepared_async(
                     let again = again.finish();
                     let hold = |_: &str, _: f64| progress.report(STAGE_REREGISTRATION, share(0.5)).is_ok();
                     let nearest = nearest_pair_maps(&again, source, target, &Progress::new(&hold))?;
-                    let mut refined = refined_pair_maps(&nearest, &again, source, target, &bases, &options.zoomout, &Progress::new(&hold), STAGE_REREGISTRATION)?;
+                    let mut refined = refined_pair_maps(&nearest, &again, source, target, &bases, descriptors.as_ref(), &options.zoomout, &Progress::new(&hold), STAGE_REREGISTRATION)?;
                     let test = |m: &PairMaps| {
                         let after = bijectivity(source, &m.forward_vertices, &m.backward_vertices, target.vertex_count()).round_trip_mean;
                         let new = MapAgreement::of(&m.forward_vertices, &m.backward_vertices, (hs, ht), src, tgt);

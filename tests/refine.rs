@@ -8,7 +8,8 @@ use cubecorr::evaluate::evaluate_forward;
 use cubecorr::hks::{HksOptions, HksSolver};
 use cubecorr::mesh::generate::{creature, sample, CreatureParams};
 use cubecorr::pipeline::{run, MatchOptions, Refinement};
-use cubecorr::refine::{vertex_points, zoomout, zoomout_pair, SpectralBasis, ZoomOutOptions};
+use cubecorr::operators::{smoothed_mean_curvature, CURVATURE_SMOOTHING};
+use cubecorr::refine::{vertex_points, zoomout, zoomout_pair, Descriptors, SpectralBasis, ZoomOutOptions};
 use cubecorr::{Progress, TriMesh};
 
 fn basis(mesh: &TriMesh, k: usize) -> SpectralBasis {
@@ -102,8 +103,8 @@ fn zoomout_pair_shares_one_functional_map() {
     let together = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 0.0, bidirectional: true, descent_from: usize::MAX, ..ZoomOutOptions::default() };
     let apart = ZoomOutOptions { bidirectional: false, ..together.clone() };
     let p = Progress::none();
-    let (f_together, b_together) = zoomout_pair(&b, &b, &forward, &backward, None, &together, &p, "t").expect("pair");
-    let (f_apart, b_apart) = zoomout_pair(&b, &b, &forward, &backward, None, &apart, &p, "t").expect("pair");
+    let (f_together, b_together) = zoomout_pair(&b, &b, &forward, &backward, None, None, &together, &p, "t").expect("pair");
+    let (f_apart, b_apart) = zoomout_pair(&b, &b, &forward, &backward, None, None, &apart, &p, "t").expect("pair");
     let single = zoomout(&b, &b, &forward, None, &apart, &p, "t").expect("single");
     let single_back = zoomout(&b, &b, &backward, None, &apart, &p, "t").expect("single");
     assert_eq!(f_apart.vertices, single.vertices);
@@ -131,8 +132,8 @@ fn the_descent_search_finds_what_the_exact_search_finds() {
     let exact = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 0.0, descent_from: usize::MAX, ..ZoomOutOptions::default() };
     let descent = ZoomOutOptions { descent_from: 30, ..exact.clone() };
     let p = Progress::none();
-    let (e, _) = zoomout_pair(&b, &b, &perturbed, &backward, None, &exact, &p, "t").expect("exact");
-    let (d, _) = zoomout_pair(&b, &b, &perturbed, &backward, None, &descent, &p, "t").expect("descent");
+    let (e, _) = zoomout_pair(&b, &b, &perturbed, &backward, None, None, &exact, &p, "t").expect("exact");
+    let (d, _) = zoomout_pair(&b, &b, &perturbed, &backward, None, None, &descent, &p, "t").expect("descent");
     let same = e.vertices.iter().zip(&d.vertices).filter(|(a, b)| a == b).count() as f64 / e.vertices.len() as f64;
     let (exact_e, exact_d) = (exact_fraction(&e.vertices), exact_fraction(&d.vertices));
     let (dist_e, dist_d) = (mean_distance(&mesh, &e.vertices), mean_distance(&mesh, &d.vertices));
@@ -191,7 +192,7 @@ fn reanchored_passes_walk_away_from_misplaced_anchors() {
     // the passes alone, without the extrapolation of the moved anchors (its own test below)
     let once = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 20.0, reanchor_weight: 20.0, reanchor_last_weight: 20.0, reanchor_passes: 0, reanchor_extrapolation: 0.0, ..ZoomOutOptions::default() };
     let p = Progress::none();
-    let run = |passes: usize| zoomout_pair(&b, &b, &forward, &backward, Some(anchors), &ZoomOutOptions { reanchor_passes: passes, ..once.clone() }, &p, "t").expect("pair");
+    let run = |passes: usize| zoomout_pair(&b, &b, &forward, &backward, Some(anchors), None, &ZoomOutOptions { reanchor_passes: passes, ..once.clone() }, &p, "t").expect("pair");
     let errors: Vec<(f64, f64)> = [0, 2, 4].iter().map(|&n| { let (f, bw) = run(n); (mean_distance(&mesh, &f.vertices), mean_distance(&mesh, &bw.vertices)) }).collect();
     println!("mean distance to the identity, forward / backward: start {:.4} / {:.4}, passes 0, 2, 4: {errors:.4?} sqrt(area)", mean_distance(&mesh, &forward), mean_distance(&mesh, &backward));
     // measured: 0.0077 / 0.0078 after one pass, 0.0016 / 0.0015 after two more and after four more
@@ -199,8 +200,8 @@ fn reanchored_passes_walk_away_from_misplaced_anchors() {
     assert!(errors[2].0 < 1.05 * errors[1].0 && errors[2].1 < 1.05 * errors[1].1, "four passes: {errors:?}");
     // without anchors there is nothing to re-anchor: the passes are not run
     let plain = ZoomOutOptions { anchor_weight: 0.0, ..once.clone() };
-    let (a, _) = zoomout_pair(&b, &b, &forward, &backward, Some(anchors), &plain, &p, "t").expect("plain");
-    let (c, _) = zoomout_pair(&b, &b, &forward, &backward, Some(anchors), &ZoomOutOptions { reanchor_passes: 4, ..plain }, &p, "t").expect("plain");
+    let (a, _) = zoomout_pair(&b, &b, &forward, &backward, Some(anchors), None, &plain, &p, "t").expect("plain");
+    let (c, _) = zoomout_pair(&b, &b, &forward, &backward, Some(anchors), None, &ZoomOutOptions { reanchor_passes: 4, ..plain }, &p, "t").expect("plain");
     assert_eq!(a.vertices, c.vertices);
     // the progress of all passes together rises to 1
     let seen = std::cell::RefCell::new(Vec::new());
@@ -208,7 +209,7 @@ fn reanchored_passes_walk_away_from_misplaced_anchors() {
         seen.borrow_mut().push(f);
         true
     };
-    zoomout_pair(&b, &b, &forward, &backward, Some(anchors), &ZoomOutOptions { reanchor_passes: 2, ..once.clone() }, &Progress::new(&callback), "t").expect("pair");
+    zoomout_pair(&b, &b, &forward, &backward, Some(anchors), None, &ZoomOutOptions { reanchor_passes: 2, ..once.clone() }, &Progress::new(&callback), "t").expect("pair");
     let seen = seen.into_inner();
     assert!(seen.windows(2).all(|w| w[0] <= w[1]) && seen.last() == Some(&1.0), "{seen:?}");
     // the start, the six rounds of the first pass (10 ... 60 by 10), four of each later one (10, 30, 50, 60)
@@ -239,7 +240,7 @@ fn extrapolated_anchors_walk_further_in_as_many_passes() {
     };
     let p = Progress::none();
     let error = |beta: f64| {
-        let (f, bw) = zoomout_pair(&b, &b, &forward, &backward, Some(anchors), &ZoomOutOptions { reanchor_extrapolation: beta, ..firm.clone() }, &p, "t").expect("pair");
+        let (f, bw) = zoomout_pair(&b, &b, &forward, &backward, Some(anchors), None, &ZoomOutOptions { reanchor_extrapolation: beta, ..firm.clone() }, &p, "t").expect("pair");
         (mean_distance(&mesh, &f.vertices), mean_distance(&mesh, &bw.vertices))
     };
     let (plain, extrapolated) = (error(0.0), error(1.0));
@@ -249,8 +250,53 @@ fn extrapolated_anchors_walk_further_in_as_many_passes() {
     assert!(extrapolated.0 < 0.7 * plain.0 && extrapolated.1 < 0.7 * plain.1, "beta 0 {plain:?}, beta 1 {extrapolated:?}");
     // values outside 0 ..= MAX_REANCHOR_EXTRAPOLATION are refused, naming the option
     for beta in [-0.5, f64::NAN, cubecorr::refine::MAX_REANCHOR_EXTRAPOLATION + 1.0] {
-        let e = zoomout_pair(&b, &b, &forward, &backward, Some(anchors), &ZoomOutOptions { reanchor_extrapolation: beta, ..firm.clone() }, &p, "t");
+        let e = zoomout_pair(&b, &b, &forward, &backward, Some(anchors), None, &ZoomOutOptions { reanchor_extrapolation: beta, ..firm.clone() }, &p, "t");
         assert!(matches!(&e, Err(cubecorr::Error::InvalidOption { .. }) if e.as_ref().unwrap_err().to_string().contains("reanchor_extrapolation")), "{beta}: {e:?}");
+    }
+}
+
+#[test]
+fn a_descriptor_term_pulls_the_refinement_off_misplaced_anchors() {
+    // the set-up of `reanchored_passes_walk_away_from_misplaced_anchors` (anchors off by a rigid turn of
+    // 0.25 rad, the truth the identity), one pass: a per-vertex descriptor that both copies share (the
+    // smoothed mean curvature, standardised, as the pipeline's) pulls each vertex towards the vertices whose
+    // descriptor is its own, which the turned anchors do not; weight 0 ignores it
+    let TurnedAnchors { mesh, basis: b, unit, turned, forward, backward } = turned_anchors();
+    let anchors = cubecorr::refine::Anchors { source: &turned, target: &unit.positions };
+    let curvature = smoothed_mean_curvature(&mesh, CURVATURE_SMOOTHING).expect("curvature");
+    let n = curvature.len() as f64;
+    let mean = curvature.iter().sum::<f64>() / n;
+    let spread = (curvature.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n).sqrt();
+    let d: Vec<f64> = curvature.iter().map(|x| ((x - mean) / spread).clamp(-3.0, 3.0)).collect();
+    let descriptors = Descriptors { source: &d, target: &d, dims: 1 };
+    let one = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 20.0, reanchor_passes: 0, ..ZoomOutOptions::default() };
+    let p = Progress::none();
+    let run = |weight: f64, with: Option<Descriptors>| {
+        let (f, bw) = zoomout_pair(&b, &b, &forward, &backward, Some(anchors), with, &ZoomOutOptions { descriptor_weight: weight, ..one.clone() }, &p, "t").expect("pair");
+        (f.vertices, bw.vertices)
+    };
+    let distances = |m: &(Vec<usize>, Vec<usize>)| (mean_distance(&mesh, &m.0), mean_distance(&mesh, &m.1));
+    let without = run(0.0, Some(descriptors));
+    assert_eq!(without, run(2.0, None), "weight 0 and no descriptors are the same refinement");
+    let weights = [2.0, 5.0];
+    let with: Vec<(f64, f64)> = weights.iter().map(|&w| distances(&run(w, Some(descriptors)))).collect();
+    println!("mean distance to the identity after one pass, forward / backward: start {:.4} / {:.4}, without descriptors {:.4?}, with at weights {weights:?}: {with:.4?} sqrt(area)", mean_distance(&mesh, &forward), mean_distance(&mesh, &backward), distances(&without));
+    // measured: 0.0054 / 0.0052 without, 0.0024 / 0.0022 at 2 (the pipeline's default), 0.0021 / 0.0018 at 5
+    let plain = distances(&without);
+    for (w, e) in weights.iter().zip(&with) {
+        assert!(e.0 < 0.7 * plain.0 && e.1 < 0.7 * plain.1, "weight {w}: {e:?} against {plain:?}");
+    }
+    // descriptors of the wrong length and weights that are not finite and >= 0 are refused
+    let short = Descriptors { source: &d[1..], target: &d, dims: 1 };
+    let e = zoomout_pair(&b, &b, &forward, &backward, Some(anchors), Some(short), &ZoomOutOptions { descriptor_weight: 2.0, ..one.clone() }, &p, "t");
+    assert!(matches!(e, Err(cubecorr::Error::InvalidOption { .. })), "{e:?}");
+    for bad in [-1.0, f64::NAN, f64::INFINITY] {
+        let e = zoomout_pair(&b, &b, &forward, &backward, Some(anchors), Some(descriptors), &ZoomOutOptions { descriptor_weight: bad, ..one.clone() }, &p, "t");
+        assert!(matches!(&e, Err(cubecorr::Error::InvalidOption { .. }) if e.as_ref().unwrap_err().to_string().contains("descriptor_weight")), "{bad}: {e:?}");
+    }
+    for bad in [0.0, -1.0, f64::NAN] {
+        let e = zoomout_pair(&b, &b, &forward, &backward, Some(anchors), Some(descriptors), &ZoomOutOptions { descriptor_cap: Some(bad), ..one.clone() }, &p, "t");
+        assert!(matches!(&e, Err(cubecorr::Error::InvalidOption { .. }) if e.as_ref().unwrap_err().to_string().contains("descriptor_cap")), "{bad}: {e:?}");
     }
 }
 
@@ -272,7 +318,7 @@ fn smoothed_moved_anchors_undo_scattered_errors() {
     let p = Progress::none();
     let run = |smoothing: usize, passes: usize| {
         let o = ZoomOutOptions { reanchor_smoothing: smoothing, reanchor_passes: passes, ..opts.clone() };
-        let (f, bw) = zoomout_pair(&b, &b, &start, &(0..mesh.vertex_count()).collect::<Vec<_>>(), Some(anchors), &o, &p, "t").expect("pair");
+        let (f, bw) = zoomout_pair(&b, &b, &start, &(0..mesh.vertex_count()).collect::<Vec<_>>(), Some(anchors), None, &o, &p, "t").expect("pair");
         (mean_distance(&mesh, &f.vertices), mean_distance(&mesh, &bw.vertices))
     };
     let (first, plain, smoothed) = (run(0, 0), run(0, 3), run(3, 3));
@@ -309,8 +355,8 @@ fn zoomout_rejects_bad_input() {
         assert!(zoomout(&b, &b, &(0..n).collect::<Vec<_>>(), None, &bad, &Progress::none(), "t").is_err(), "{bad:?}");
     }
     let id: Vec<usize> = (0..n).collect();
-    assert!(zoomout_pair(&b, &b, &id, &vec![0; n + 1], None, &ok, &Progress::none(), "t").is_err());
-    assert!(zoomout_pair(&b, &b, &vec![n; n], &id, None, &ok, &Progress::none(), "t").is_err());
+    assert!(zoomout_pair(&b, &b, &id, &vec![0; n + 1], None, None, &ok, &Progress::none(), "t").is_err());
+    assert!(zoomout_pair(&b, &b, &vec![n; n], &id, None, None, &ok, &Progress::none(), "t").is_err());
 }
 
 #[test]
@@ -350,13 +396,16 @@ fn refinement_improves_the_sample_pair() {
 fn the_symmetric_search_brings_the_maps_nearer_to_each_others_inverse() {
     // walk -> sit of the built-in sample (identity ground truth), the default refinement with its searches
     // by both directions' residuals and by the forward residual alone, the same registration underneath:
-    // searched by both, the forward and backward maps are nearer to each other's inverse
+    // searched by both, the forward and backward maps are nearer to each other's inverse. Without the
+    // descriptor term (docs/registration.md section 43), as the search was measured: with it (the default)
+    // the round trip here is 0.00032 by the forward residual and 0.00036 by both, and the mean NGE 0.0010 and
+    // 0.0019, so the term does this pair more good than the search by both residuals does
     let (a, b) = (sample("creature-walk").expect("sample"), sample("creature-sit").expect("sample"));
     let base = MatchOptions { levels: vec![16, 32, 64], ..MatchOptions::default() };
     assert!(base.zoomout.symmetric_search, "on by default");
     let mut seen = Vec::new();
     for symmetric_search in [false, true] {
-        let zoomout = ZoomOutOptions { symmetric_search, ..ZoomOutOptions::default() };
+        let zoomout = ZoomOutOptions { symmetric_search, descriptor_weight: 0.0, ..ZoomOutOptions::default() };
         let r = run(&a, &b, &MatchOptions { zoomout, ..base.clone() }, &Progress::none()).expect("run");
         let e = evaluate_forward(&b, &r.forward, &vec![false; a.vertex_count()], &GroundTruth::Identity, &Progress::none())
             .expect("evaluate");

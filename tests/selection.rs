@@ -23,6 +23,7 @@ use cubecorr::eval::GroundTruth;
 use cubecorr::evaluate::evaluate_forward;
 use cubecorr::mesh::io::{read_mesh_file, ReadOptions};
 use cubecorr::pipeline::{run, MatchOptions, SelectionCriterion, STAGE_POLISH};
+use cubecorr::refine::ZoomOutOptions;
 use cubecorr::{Progress, TriMesh};
 
 fn tosca(rel: &str) -> PathBuf {
@@ -364,9 +365,10 @@ fn the_curvature_agreement_keeps_no_maps_whose_hks_agreement_fell_by_more_than_i
     // agreement by about 0.16 while the HKS agreement falls by 0.0189. Under the old bound of 0.02 those
     // maps were kept: mean NGE 0.0237 but p99 0.247, a patch sent astray; refused, the first maps stay
     // (measured 0.0328, p99 0.114; docs/registration.md section 36). Without the fusion of a failing start
-    // (`reregister_fusion`), which mends that patch (see the next test)
+    // (`reregister_fusion`), which mends that patch (see the next test), and without the refinement's
+    // descriptor term, under which the pair's first maps no longer slide (section 43)
     let Some((src, tgt)) = sumner_pair("lion-05", "lion-04") else { return };
-    let options = MatchOptions { reregister_fusion: None, ..MatchOptions::default() };
+    let options = MatchOptions { reregister_fusion: None, ..without_descriptors() };
     let (rise, bound) = (options.reregister_curvature_rise.expect("on by default"), options.reregister_hks_tolerance);
     let r = run(&src, &tgt, &options, &Progress::none()).expect("match");
     let e = evaluate_forward(&tgt, &r.forward, &vec![false; r.forward.len()], &GroundTruth::Identity, &Progress::none()).expect("evaluate");
@@ -390,9 +392,10 @@ fn a_refused_start_fused_with_the_first_maps_mends_lion05_to_lion04() {
     // disagree take the map that keeps the edge lengths better, and the fused maps take the test. Measured:
     // both starts fused and passing, the full step's kept (at 0.15: 2 patches, both from the first maps; at
     // 0.08: 24, 2 of them from the first maps); mean NGE 0.0328 -> 0.0112, p99 0.114 -> 0.064
-    // (docs/registration.md sections 40-42)
+    // (docs/registration.md sections 40-42). Without the refinement's descriptor term (section 43), with
+    // which the pair needs no fusion (mean NGE 0.0085, p95 0.034)
     let Some((src, tgt)) = sumner_pair("lion-05", "lion-04") else { return };
-    let options = MatchOptions::default();
+    let options = without_descriptors();
     assert!(options.reregister_fusion.is_some(), "the fusion is on by default");
     let r = run(&src, &tgt, &options, &Progress::none()).expect("match");
     let e = evaluate_forward(&tgt, &r.forward, &vec![false; r.forward.len()], &GroundTruth::Identity, &Progress::none()).expect("evaluate");
@@ -411,9 +414,10 @@ fn a_fused_start_with_a_shorter_round_trip_lowers_lion06_to_lion04() {
     // fails the keep test on its own, and fused at 0.15 sqrt(area) too (mean NGE 0.0567, p99 0.175). At the
     // default 0.08 the first maps' slide is disputed as well, patch by patch, and the full step's fused maps
     // pass for a shorter round trip without an HKS fall (0.00680 -> 0.00626; measured: 6 patches, 4 from
-    // the first maps; mean NGE 0.0472, p99 0.149; docs/registration.md section 42).
+    // the first maps; mean NGE 0.0472, p99 0.149; docs/registration.md section 42). Without the
+    // refinement's descriptor term (section 43), which mends the slide itself (mean NGE 0.0079, p95 0.029)
     let Some((src, tgt)) = sumner_pair("lion-06", "lion-04") else { return };
-    let r = run(&src, &tgt, &MatchOptions::default(), &Progress::none()).expect("match");
+    let r = run(&src, &tgt, &without_descriptors(), &Progress::none()).expect("match");
     let e = evaluate_forward(&tgt, &r.forward, &vec![false; r.forward.len()], &GroundTruth::Identity, &Progress::none()).expect("evaluate");
     let round = r.report.reregistration.first().expect("lion-06 -> lion-04 is over the re-registration gate");
     println!("lion-06 -> lion-04: mean NGE {:.4}, p99 {:.4}; trials {:?}", e.all.mean, e.all.p99, round.trials);
@@ -422,6 +426,54 @@ fn a_fused_start_with_a_shorter_round_trip_lowers_lion06_to_lion04() {
     assert!(0 < from_first && from_first < patches, "{kept:?}");
     assert!(e.all.mean < 0.052, "mean NGE {} (0.0567 with the fusion at 0.15)", e.all.mean);
     assert!(e.all.p99 < 0.16, "p99 NGE {} (0.175 with the fusion at 0.15)", e.all.p99);
+}
+
+/// The defaults without the refinement's descriptor term (`zoomout.descriptor_weight` 0, the refinement
+/// up to the thirty-fifth session), for the tests of the re-registration's rules on the pairs whose first
+/// maps slid before it.
+fn without_descriptors() -> MatchOptions {
+    let defaults = MatchOptions::default();
+    MatchOptions { zoomout: ZoomOutOptions { descriptor_weight: 0.0, ..defaults.zoomout.clone() }, ..defaults }
+}
+
+/// Mean and p99 NGE of the pipeline's forward map of `src -> tgt` with `options` (identity ground truth).
+fn forward_nge(src: &TriMesh, tgt: &TriMesh, options: &MatchOptions) -> (f64, f64) {
+    let r = run(src, tgt, options, &Progress::none()).expect("match");
+    let e = evaluate_forward(tgt, &r.forward, &vec![false; r.forward.len()], &GroundTruth::Identity, &Progress::none()).expect("evaluate");
+    (e.all.mean, e.all.p99)
+}
+
+#[test]
+fn the_curvature_descriptor_mends_the_slide_of_lion04_to_lion06() {
+    // Sumner lion-04 -> lion-06, the last Sumner pair with a p99 over 0.15 before the refinement's
+    // descriptor term: the registration slides much of the shape (mean NGE 0.125 unrefined), and the
+    // spectral coordinates and anchors keep the slide (0.0476, p99 0.151), while the curvature, whose
+    // agreement through those maps is 0.689 against 0.974 at the ground truth, pulls the refinement back
+    // (measured at the defaults: 0.0083, p99 0.056; docs/registration.md section 43)
+    let Some((src, tgt)) = sumner_pair("lion-04", "lion-06") else { return };
+    let defaults = MatchOptions::default();
+    assert!(defaults.zoomout.descriptor_weight > 0.0 && defaults.selection_zoomout.descriptor_weight == 0.0, "on in the refinement, off in the selection");
+    let (mean, p99) = forward_nge(&src, &tgt, &defaults);
+    let (mean_off, p99_off) = forward_nge(&src, &tgt, &without_descriptors());
+    println!("lion-04 -> lion-06: mean NGE {mean:.4}, p99 {p99:.4} with the descriptor term, {mean_off:.4} / {p99_off:.4} without");
+    assert!(mean < 0.015 && p99 < 0.1, "with the descriptor term: mean NGE {mean}, p99 {p99}");
+    assert!(mean_off > 0.03, "without it the pair no longer slides ({mean_off}): the test no longer exercises the term");
+}
+
+#[test]
+fn the_descriptor_cap_keeps_cat06_to_cat04_from_sliding() {
+    // Sumner cat-06 -> cat-04: with the descriptor term counted in full by every search, a region of one
+    // side of the body's front slides by about 0.05 sqrt(area) (measured: mean NGE 0.0459, p99 0.244);
+    // with the descents counting at most one standard deviation squared (`descriptor_cap`, the default),
+    // 0.0155 / 0.071 (without the term 0.0180 / 0.072; docs/registration.md section 43)
+    let Some((src, tgt)) = sumner_pair("cat-06", "cat-04") else { return };
+    let defaults = MatchOptions::default();
+    let uncapped = MatchOptions { zoomout: ZoomOutOptions { descriptor_cap: None, ..defaults.zoomout.clone() }, ..defaults.clone() };
+    let (mean, p99) = forward_nge(&src, &tgt, &defaults);
+    let (mean_all, p99_all) = forward_nge(&src, &tgt, &uncapped);
+    println!("cat-06 -> cat-04: mean NGE {mean:.4}, p99 {p99:.4} with the cap, {mean_all:.4} / {p99_all:.4} without");
+    assert!(mean < 0.02 && p99 < 0.1, "with the cap: mean NGE {mean}, p99 {p99}");
+    assert!(p99_all > 0.15, "without the cap nothing slides ({p99_all}): the test no longer exercises the cap");
 }
 
 /// `m` turned by `angle` radians about `axis`, scaled by `scale` and shifted by `shift`.

@@ -12,4 +12,4 @@ pub mod zoomout;
 
 pub use kd_tree::KdTree;
 pub use map_fusion::{fuse_vertex_maps, FusedMap};
-pub use zoomout::{vertex_points, zoomout, zoomout_pair, Anchors, SpectralBasis, ZoomOutMap, ZoomOutOptions, MAX_REANCHOR_EXTRAPOLATION, MAX_REANCHOR_PASSES, MAX_REANCHOR_SMOOTHING};
+pub use zoomout::{vertex_points, zoomout, zoomout_pair, Anchors, Descriptors, SpectralBasis, ZoomOutMap, ZoomOutOptions, MAX_REANCHOR_EXTRAPOLATION, MAX_REANCHOR_PASSES, MAX_REANCHOR_SMOOTHING};

@@ -168,6 +168,31 @@ pub struct ZoomOutOptions {
     /// session's refinement). Maps refined apart, and [`zoomout()`] (one map), have no backward embedding to
     /// search by and ignore it. Default `true` (docs/registration.md section 35).
     pub symmetric_search: bool,
+    /// Weight `w_d` of the descriptor term of [`zoomout_pair`]'s searches (finite, >= 0; only where
+    /// [`Descriptors`] are given): the search adds `w_d^2 |d_S[i] - d_T[j]|^2` to the spectral residual and
+    /// the anchor term (`2 w_d^2 |...|^2` with [`ZoomOutOptions::symmetric_search`], as the anchors' weight
+    /// grows by `sqrt 2` there), in every round and pass. The pipeline's descriptor is the smoothed signed
+    /// mean curvature of both shapes, standardised over both together (`crate::pipeline`'s
+    /// `curvature_descriptors`), so `w_d` weighs one standard deviation of it against the spectral
+    /// residual (eigenfunctions of order 1) and the anchor chord times [`ZoomOutOptions::anchor_weight`].
+    /// The spectral coordinates and the anchors barely tell a slid map from the truth where the
+    /// registration has moved a whole region (Sumner lion-04 -> lion-06: mean NGE 0.048, HKS agreement
+    /// 0.967 against 0.984 at the ground truth), while the curvature does (agreement 0.689 against 0.974).
+    /// 0 = none (the refinement up to the thirty-fifth session). Default **2** (docs/registration.md
+    /// section 43).
+    pub descriptor_weight: f64,
+    /// Largest squared descriptor difference that a descent's search counts (units of the descriptors
+    /// squared, > 0; for the pipeline's standardised curvature 1 = one standard deviation squared): the
+    /// descents (the rounds from [`ZoomOutOptions::descent_from`] on, and every re-anchored pass) add
+    /// `w_d^2 min(|d_S[i] - d_T[j]|^2, cap)`, so where the pose has changed the curvature the descents are
+    /// not dragged, round after round and pass after pass, towards vertices of like curvature further away,
+    /// while near candidates are still told apart by it. The exact searches (the first pass's rounds under
+    /// `descent_from`) count the whole square: their k-d tree holds the descriptor as coordinates. `None` =
+    /// no cap anywhere. Default
+    /// **`Some(1.0)`** (docs/registration.md section 43: without it Sumner cat-06 -> cat-04 mean NGE 0.0180
+    /// -> 0.0459, p99 0.072 -> 0.244, 1170 vertices of one side of the body's front slid by about 0.05
+    /// sqrt(area); with it 0.0155 / 0.071).
+    pub descriptor_cap: Option<f64>,
 }
 
 impl Default for ZoomOutOptions {
@@ -186,6 +211,8 @@ impl Default for ZoomOutOptions {
             reanchor_last_weight: 10.0,
             reanchor_extrapolation: 1.0,
             symmetric_search: true,
+            descriptor_weight: 2.0,
+            descriptor_cap: Some(1.0),
         }
     }
 }
@@ -220,6 +247,12 @@ impl ZoomOutOptions {
         if self.reanchor_smoothing > MAX_REANCHOR_SMOOTHING {
             return bad(format!("reanchor_smoothing must be at most {MAX_REANCHOR_SMOOTHING}, got {}", self.reanchor_smoothing));
         }
+        if !(self.descriptor_weight.is_finite() && self.descriptor_weight >= 0.0) {
+            return bad(format!("descriptor_weight must be finite and >= 0, got {}", self.descriptor_weight));
+        }
+        if let Some(cap) = self.descriptor_cap.filter(|c| !(*c > 0.0)) {
+            return bad(format!("descriptor_cap must be > 0 (or null: no cap), got {cap}"));
+        }
         if !(0.0..=MAX_REANCHOR_EXTRAPOLATION).contains(&self.reanchor_extrapolation) {
             return bad(format!(
                 "reanchor_extrapolation must be in 0 ..= {MAX_REANCHOR_EXTRAPOLATION}, got {}",
@@ -228,6 +261,20 @@ impl ZoomOutOptions {
         }
         Ok(())
     }
+}
+
+/// Per-vertex descriptors that both shapes should agree on at corresponding vertices, for the descriptor
+/// term of [`zoomout_pair`] ([`ZoomOutOptions::descriptor_weight`]): row-major `#V_S x dims` and
+/// `#V_T x dims`, in units the caller has made comparable (for the pipeline: the smoothed mean curvature,
+/// standardised over both shapes, one column).
+#[derive(Debug, Clone, Copy)]
+pub struct Descriptors<'a> {
+    /// Row-major `#V_S x dims`.
+    pub source: &'a [f64],
+    /// Row-major `#V_T x dims`.
+    pub target: &'a [f64],
+    /// Columns (>= 1).
+    pub dims: usize,
 }
 
 /// Positions that tie the refined map to the input map's geometry: `source[i]` and `target[j]` in one
@@ -353,7 +400,7 @@ pub fn zoomout(
             let c = RoundFunctionalMap::next(functional_map.take(), source, target, &current, k);
             embedding = embed(source, c.matrix(), k);
             functional_map = Some(c);
-            let search = RowSearch { onto: target, anchors: looks, w: pass.weight, embedding: &embedding, reverse: None, k };
+            let search = RowSearch { onto: target, anchors: looks, w: pass.weight, embedding: &embedding, reverse: None, k, descriptors: None };
             search.run(k >= pass.descent_from, &mut current);
             done += 1;
             progress.report(stage, done as f64 / rounds as f64)?;
@@ -401,7 +448,7 @@ fn pass_plans(source: &SpectralBasis, target: &SpectralBasis, opts: &ZoomOutOpti
 /// looks for `Phi_S C` among the target rows, the backward search for `Phi_T C^T` among the source rows.
 /// Otherwise the two directions are refined independently, with the same results as two [`zoomout()`]
 /// calls. `anchors` are given source to target ([`Anchors::source`] on the source); the backward search
-/// uses them swapped.
+/// uses them swapped; `descriptors` likewise ([`ZoomOutOptions::descriptor_weight`]).
 ///
 /// Progress is reported as `(stage, round / rounds)`. Returns `(forward, backward)`.
 ///
@@ -414,6 +461,7 @@ pub fn zoomout_pair(
     forward: &[usize],
     backward: &[usize],
     anchors: Option<Anchors>,
+    descriptors: Option<Descriptors>,
     opts: &ZoomOutOptions,
     progress: &Progress,
     stage: &str,
@@ -422,6 +470,13 @@ pub fn zoomout_pair(
     check_map(forward, source.n, target.n, "forward map")?;
     check_map(backward, target.n, source.n, "backward map")?;
     let anchors = active_anchors(anchors, source.n, target.n, opts)?;
+    let (fwd_terms, bwd_terms) = match active_descriptors(descriptors, source.n, target.n, opts)? {
+        Some(d) => (
+            Some(DescriptorTerm { from: d.source, onto: d.target, dims: d.dims, weight: opts.descriptor_weight, cap: opts.descriptor_cap.unwrap_or(f64::INFINITY) }),
+            Some(DescriptorTerm { from: d.target, onto: d.source, dims: d.dims, weight: opts.descriptor_weight, cap: opts.descriptor_cap.unwrap_or(f64::INFINITY) }),
+        ),
+        None => (None, None),
+    };
     let passes = pass_plans(source, target, opts, anchors.is_some())?;
     let rounds: usize = passes.iter().map(|p| p.sizes.len()).sum();
     let (mut fwd, mut bwd) = (forward.to_vec(), backward.to_vec());
@@ -473,8 +528,10 @@ pub fn zoomout_pair(
                 true => (Some(Reverse { from: source, embedding: &bwd_embedding }), Some(Reverse { from: target, embedding: &fwd_embedding })),
                 false => (None, None),
             };
-            RowSearch { onto: target, anchors: fwd_looks, w: pass.weight, embedding: &fwd_embedding, reverse: fwd_reverse, k }.run(descent, &mut fwd);
-            RowSearch { onto: source, anchors: bwd_looks, w: pass.weight, embedding: &bwd_embedding, reverse: bwd_reverse, k }.run(descent, &mut bwd);
+            RowSearch { onto: target, anchors: fwd_looks, w: pass.weight, embedding: &fwd_embedding, reverse: fwd_reverse, k, descriptors: fwd_terms }
+                .run(descent, &mut fwd);
+            RowSearch { onto: source, anchors: bwd_looks, w: pass.weight, embedding: &bwd_embedding, reverse: bwd_reverse, k, descriptors: bwd_terms }
+                .run(descent, &mut bwd);
             done += 1;
             progress.report(stage, done as f64 / rounds as f64)?;
         }
@@ -571,6 +628,23 @@ fn active_anchors<'a>(anchors: Option<Anchors<'a>>, n_s: usize, n_t: usize, opts
     }
 }
 
+/// `descriptors` when the descriptor term is on (`opts.descriptor_weight > 0`), checked against the
+/// bases' sizes.
+fn active_descriptors<'a>(descriptors: Option<Descriptors<'a>>, n_s: usize, n_t: usize, opts: &ZoomOutOptions) -> Result<Option<Descriptors<'a>>> {
+    match descriptors {
+        Some(d) if opts.descriptor_weight > 0.0 => {
+            if d.dims == 0 || d.source.len() != n_s * d.dims || d.target.len() != n_t * d.dims {
+                return Err(crate::Error::InvalidOption {
+                    name: "zoomout",
+                    message: format!("descriptors of {} / {} values in {} columns, bases of {n_s} / {n_t} vertices", d.source.len(), d.target.len(), d.dims),
+                });
+            }
+            Ok(Some(d))
+        }
+        _ => Ok(None),
+    }
+}
+
 /// The basis size of every round: `k_start, k_start + step, ...`, up to `k_end` clamped to both bases.
 fn basis_sizes(source: &SpectralBasis, target: &SpectralBasis, opts: &ZoomOutOptions) -> Result<Vec<usize>> {
     let k_max = opts.k_end.min(source.k).min(target.k);
@@ -602,11 +676,33 @@ struct Reverse<'a> {
     embedding: &'a [f64],
 }
 
+/// The descriptor term of one direction's search ([`ZoomOutOptions::descriptor_weight`]): `from`'s row
+/// `i` against `onto`'s row `j` (row-major, `dims` columns each), times `weight` (before the `sqrt 2` of a
+/// search by both residuals); a descent counts at most `cap` of the squared difference
+/// ([`ZoomOutOptions::descriptor_cap`], infinite when off).
+#[derive(Clone, Copy)]
+struct DescriptorTerm<'a> {
+    from: &'a [f64],
+    onto: &'a [f64],
+    dims: usize,
+    weight: f64,
+    cap: f64,
+}
+
+impl DescriptorTerm<'_> {
+    /// `min(|from[i] - onto[j]|^2, cap)`, unweighted, summed column by column in order.
+    fn squared(&self, i: usize, j: usize) -> f64 {
+        let d = self.dims;
+        self.from[i * d..(i + 1) * d].iter().zip(&self.onto[j * d..(j + 1) * d]).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().min(self.cap)
+    }
+}
+
 /// One map's search in one round: for every row `i` of `embedding` (row-major, `k` columns), the row of
 /// `onto`'s first `k` spectral coordinates nearest to it, extended by the anchor positions `(from, onto)`
 /// times `w` when given. With `reverse`, row `i` is extended by `reverse.from`'s coordinates of vertex `i`
 /// and `onto`'s row `j` by `reverse.embedding`'s row `j`, and the anchor weight by `sqrt 2`: the nearest row
-/// by the mean of the two spectral residuals plus the anchor term.
+/// by the mean of the two spectral residuals plus the anchor term. With `descriptors`, the descriptor
+/// term is added (its weight also grown by `sqrt 2` with `reverse`).
 struct RowSearch<'a> {
     onto: &'a SpectralBasis,
     anchors: Option<(&'a [crate::math::Vec3], &'a [crate::math::Vec3])>,
@@ -614,6 +710,7 @@ struct RowSearch<'a> {
     embedding: &'a [f64],
     reverse: Option<Reverse<'a>>,
     k: usize,
+    descriptors: Option<DescriptorTerm<'a>>,
 }
 
 impl RowSearch<'_> {
@@ -630,8 +727,10 @@ impl RowSearch<'_> {
 
     /// The exact search (a k-d tree over `onto`'s extended rows), anchor weight `w`.
     fn exact(&self, w: f64, current: &mut [usize]) {
-        let &Self { onto, anchors, embedding, reverse, k, .. } = self;
-        let extra = if anchors.is_some() { 3 } else { 0 };
+        let &Self { onto, anchors, embedding, reverse, k, descriptors, .. } = self;
+        // the descriptors' weight, grown by sqrt 2 as the anchors' with the reverse residual
+        let wd = descriptors.map_or(0.0, |t| if reverse.is_some() { t.weight * std::f64::consts::SQRT_2 } else { t.weight });
+        let extra = if anchors.is_some() { 3 } else { 0 } + descriptors.map_or(0, |t| t.dims);
         let d = k + extra + if reverse.is_some() { k } else { 0 };
         let mut points = Vec::with_capacity(onto.n * d);
         // the anchor coordinates first: a far candidate is then rejected at the distance's first early-exit
@@ -639,6 +738,9 @@ impl RowSearch<'_> {
         for v in 0..onto.n {
             if let Some((_, a)) = anchors {
                 points.extend((w * a[v]).to_array());
+            }
+            if let Some(t) = descriptors {
+                points.extend(t.onto[v * t.dims..(v + 1) * t.dims].iter().map(|x| wd * x));
             }
             points.extend_from_slice(onto.row(v, k));
             if let Some(r) = reverse {
@@ -650,6 +752,9 @@ impl RowSearch<'_> {
             let mut q = Vec::with_capacity(d);
             if let Some((a, _)) = anchors {
                 q.extend((w * a[i]).to_array());
+            }
+            if let Some(t) = descriptors {
+                q.extend(t.from[i * t.dims..(i + 1) * t.dims].iter().map(|x| wd * x));
             }
             q.extend_from_slice(&embedding[i * k..(i + 1) * k]);
             if let Some(r) = reverse {
@@ -664,16 +769,21 @@ impl RowSearch<'_> {
 
     /// The descent from `current` on `onto`'s mesh, anchor weight `w`.
     fn descend(&self, w: f64, current: &mut [usize]) {
-        let &Self { onto, anchors, embedding, reverse, k, .. } = self;
+        let &Self { onto, anchors, embedding, reverse, k, descriptors, .. } = self;
         let w2 = w * w;
+        // the descriptors' squared weight, doubled as the anchors' with the reverse residual
+        let wd2 = descriptors.map_or(0.0, |t| t.weight * t.weight * if reverse.is_some() { 2.0 } else { 1.0 });
         let query = |i: usize, t: &mut usize| {
             let q = &embedding[i * k..(i + 1) * k];
             // `offset + |q - row j|^2`, stopping once above `bound` (a rejected neighbour)
             let dist = |j: usize, bound: f64| {
-                let offset = match anchors {
+                let mut offset = match anchors {
                     Some((from, to)) => w2 * (from[i] - to[j]).length_squared(),
                     None => 0.0,
                 };
+                if let Some(t) = descriptors {
+                    offset += wd2 * t.squared(i, j);
+                }
                 let forward = squared_distance(q, onto.row(j, k), offset, bound);
                 match reverse {
                     Some(r) if forward <= bound => squared_distance(r.from.row(i, k), &r.embedding[j * k..(j + 1) * k], forward, bound),
@@ -850,6 +960,7 @@ mod tests {
                 embedding: &embedding,
                 reverse: with_reverse.then_some(Reverse { from: &from, embedding: &reverse_embedding }),
                 k,
+                descriptors: None,
             };
             let mut ends = starts.clone();
             search.run(true, &mut ends);
