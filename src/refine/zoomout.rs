@@ -470,13 +470,15 @@ pub fn zoomout_pair(
     check_map(forward, source.n, target.n, "forward map")?;
     check_map(backward, target.n, source.n, "backward map")?;
     let anchors = active_anchors(anchors, source.n, target.n, opts)?;
-    let (fwd_terms, bwd_terms) = match active_descriptors(descriptors, source.n, target.n, opts)? {
-        Some(d) => (
-            Some(DescriptorTerm { from: d.source, onto: d.target, dims: d.dims, weight: opts.descriptor_weight, cap: opts.descriptor_cap.unwrap_or(f64::INFINITY) }),
-            Some(DescriptorTerm { from: d.target, onto: d.source, dims: d.dims, weight: opts.descriptor_weight, cap: opts.descriptor_cap.unwrap_or(f64::INFINITY) }),
-        ),
-        None => (None, None),
-    };
+    // the forward search's descriptor term and the backward one's, the same term with the roles swapped
+    let fwd_terms = active_descriptors(descriptors, source.n, target.n, opts)?.map(|d| DescriptorTerm {
+        from: d.source,
+        onto: d.target,
+        dims: d.dims,
+        weight: opts.descriptor_weight,
+        cap: opts.descriptor_cap.unwrap_or(f64::INFINITY),
+    });
+    let bwd_terms = fwd_terms.map(|t| DescriptorTerm { from: t.onto, onto: t.from, ..t });
     let passes = pass_plans(source, target, opts, anchors.is_some())?;
     let rounds: usize = passes.iter().map(|p| p.sizes.len()).sum();
     let (mut fwd, mut bwd) = (forward.to_vec(), backward.to_vec());
