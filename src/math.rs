@@ -26,3 +26,14 @@ pub fn triple(a: Vec3, b: Vec3, c: Vec3) -> Real {
 pub fn triangle_area(a: Vec3, b: Vec3, c: Vec3) -> Real {
     0.5 * (b - a).cross(c - a).length()
 }
+
+/// Mean and variance (the population's: divided by the count) of the values of `a` and `b` taken
+/// together, summed in order, `a` first; `(NaN, NaN)` when both are empty. For signals standardised over
+/// two meshes at once (the registration's channels, the refinement's curvature descriptors).
+pub fn joint_mean_variance(a: &[Real], b: &[Real]) -> (Real, Real) {
+    let n = (a.len() + b.len()) as Real;
+    let all = a.iter().chain(b);
+    let mean = all.clone().sum::<Real>() / n;
+    let variance = all.map(|x| (x - mean) * (x - mean)).sum::<Real>() / n;
+    (mean, variance)
+}

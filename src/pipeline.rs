@@ -1089,9 +1089,8 @@ fn refined_pair_maps(
 /// deviations, so that a few sharp tips do not outweigh the rest. The curvatures are those of the
 /// unit-area copies, so the descriptors do not change with the inputs' scale. One column each.
 fn curvature_descriptors(source: &[f64], target: &[f64]) -> (Vec<f64>, Vec<f64>) {
-    let count = (source.len() + target.len()).max(1) as f64;
-    let mean = source.iter().chain(target).sum::<f64>() / count;
-    let spread = (source.iter().chain(target).map(|x| (x - mean) * (x - mean)).sum::<f64>() / count).sqrt().max(f64::MIN_POSITIVE);
+    let (mean, variance) = crate::math::joint_mean_variance(source, target);
+    let spread = variance.sqrt().max(f64::MIN_POSITIVE);
     let standardised = |v: &[f64]| v.iter().map(|x| ((x - mean) / spread).clamp(-CURVATURE_DESCRIPTOR_CLAMP, CURVATURE_DESCRIPTOR_CLAMP)).collect();
     (standardised(source), standardised(target))
 }

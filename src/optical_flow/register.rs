@@ -437,10 +437,7 @@ impl<'a> Registrar<'a> {
         let mut offset = vec![0.0; nk];
         let mut scale = vec![0.0; nk];
         for k in 0..nk {
-            let all = src_channels[k].iter().chain(tgt_channels[k].iter());
-            let n = (src_sphere.len() + tgt_sphere.len()) as f64;
-            let mean = all.clone().sum::<f64>() / n;
-            let var = all.map(|x| (x - mean) * (x - mean)).sum::<f64>() / n;
+            let (mean, var) = crate::math::joint_mean_variance(&src_channels[k], &tgt_channels[k]);
             offset[k] = mean;
             scale[k] = if var > 1e-24 { 1.0 / var.sqrt() } else { 0.0 };
         }
