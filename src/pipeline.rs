@@ -311,6 +311,17 @@ pub struct MatchOptions {
     /// anchored on the previous pass's maps, smoothed and extrapolated (docs/registration.md sections 17
     /// and 19-23), every search by both directions' spectral residuals (section 35).
     pub zoomout: ZoomOutOptions,
+    /// Weight of each HKS registration channel ([`MatchOptions::hks_times`]) in the refinement's descriptor
+    /// term, relative to the curvature column ([`ZoomOutOptions::descriptor_weight`] weighs the whole
+    /// descriptor): each channel standardised over both shapes together and clamped as the curvature is, then
+    /// scaled by this (finite, >= 0; 0 = the curvature alone). The HKS columns are not capped
+    /// ([`ZoomOutOptions::descriptor_cap`] bounds the curvature's alone) and count only in the first
+    /// [`ZoomOutOptions::descriptor_extra_passes`] passes. The finer HKS channels tell a region the
+    /// registration left far off from its true place (TOSCA cat1 -> cat9's head), where the curvature
+    /// alone does not. Default **2** (docs/registration.md section 45: the 55 TOSCA cat pairs 0.0199 -> 0.0191 on
+    /// the consistent rows, cat2 -> cat9 p99 0.165 -> 0.083; Sumner cat 0.0106 -> 0.0105, lion 0.0061 ->
+    /// 0.0061).
+    pub hks_descriptor_weight: f64,
     /// Parameters of the ZoomOut refinement inside the candidate selection
     /// ([`SelectionCriterion::RefinedCurvature`], [`SelectionCriterion::ExtremitiesOrRefinedDistortion`]):
     /// each candidate's coarse maps are refined with these before they are scored. Default
@@ -398,6 +409,7 @@ impl Default for MatchOptions {
             reregister_steps: vec![1.0, 0.5],
             reregister_fusion: Some(0.08),
             zoomout: ZoomOutOptions::default(),
+            hks_descriptor_weight: 2.0,
             selection_zoomout: selection_zoomout_default(),
         }
     }
@@ -436,6 +448,9 @@ impl MatchOptions {
         }
         if self.hks_times.is_empty() || self.hks_times.iter().any(|t| !(t.is_finite() && *t > 0.0)) {
             return bad("hks_times", "need at least one positive time".into());
+        }
+        if !(self.hks_descriptor_weight.is_finite() && self.hks_descriptor_weight >= 0.0) {
+            return bad("hks_descriptor_weight", format!("must be finite and >= 0, got {}", self.hks_descriptor_weight));
         }
         if self.align_channels == 0 {
             return bad("align_channels", "must be at least 1".into());
@@ -1055,13 +1070,13 @@ fn refined_pair_maps(
     source: &TriMesh,
     target: &TriMesh,
     bases: &(SpectralBasis, SpectralBasis),
-    descriptors: Option<&(Vec<f64>, Vec<f64>)>,
+    descriptors: Option<&(Vec<f64>, Vec<f64>, usize)>,
     zoomout: &ZoomOutOptions,
     progress: &Progress,
     stage: &str,
 ) -> Result<PairMaps> {
     let anchors = Anchors { source: &reg.src_positions, target: &reg.tgt_positions };
-    let descriptors = descriptors.map(|(s, t)| Descriptors { source: s, target: t, dims: 1 });
+    let descriptors = descriptors.map(|(s, t, dims)| Descriptors { source: s, target: t, dims: *dims, capped: 1 });
     let (fwd, bwd) = refine::zoomout_pair(
         &bases.0,
         &bases.1,
@@ -1093,6 +1108,24 @@ fn curvature_descriptors(source: &[f64], target: &[f64]) -> (Vec<f64>, Vec<f64>)
     let spread = variance.sqrt().max(f64::MIN_POSITIVE);
     let standardised = |v: &[f64]| v.iter().map(|x| ((x - mean) / spread).clamp(-CURVATURE_DESCRIPTOR_CLAMP, CURVATURE_DESCRIPTOR_CLAMP)).collect();
     (standardised(source), standardised(target))
+}
+
+/// The refinement's descriptors: the [`curvature_descriptors`] of the curvatures `(hs, ht)` (the one
+/// capped column), then, with `hks_weight > 0`, one more column per HKS channel (`cs`, `ct`: the shapes'
+/// channels, each #V), standardised and clamped the same way and scaled by `hks_weight`. Returns
+/// `(source, target, dims)`, row-major `#V x dims`.
+fn refinement_descriptors(hs: &[f64], ht: &[f64], cs: &[Vec<f64>], ct: &[Vec<f64>], hks_weight: f64) -> (Vec<f64>, Vec<f64>, usize) {
+    let mut columns = vec![curvature_descriptors(hs, ht)];
+    if hks_weight > 0.0 {
+        for (a, b) in cs.iter().zip(ct) {
+            let (a, b) = curvature_descriptors(a, b);
+            columns.push((a.iter().map(|x| x * hks_weight).collect(), b.iter().map(|x| x * hks_weight).collect()));
+        }
+    }
+    let dims = columns.len();
+    let source = (0..hs.len()).flat_map(|i| columns.iter().map(move |c| c.0[i])).collect();
+    let target = (0..ht.len()).flat_map(|i| columns.iter().map(move |c| c.1[i])).collect();
+    (source, target, dims)
 }
 
 /// Where [`curvature_descriptors`] clamps the standardised curvature, in standard deviations.
@@ -1925,7 +1958,7 @@ pub async fn match_prepared_async(
                 Some(c) => c,
                 None => curvatures.insert(curvatures_of()?),
             };
-            Some(curvature_descriptors(hs, ht))
+            Some(refinement_descriptors(hs, ht, &src.channels, &tgt.channels, options.hks_descriptor_weight))
         } else {
             None
         };

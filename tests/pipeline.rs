@@ -328,6 +328,11 @@ fn bad_options_are_errors() {
         assert!(MatchOptions::from_json(&format!(r#"{{"reregister_fusion":{bad}}}"#)).is_err(), "{bad}");
     }
     assert!(MatchOptions::from_json(r#"{"zoomout":{"reanchor_extrapolation":-0.5}}"#).is_err());
+    // the HKS columns of the refinement's descriptor (docs/registration.md section 45): a finite weight >= 0
+    assert!(MatchOptions::from_json(r#"{"hks_descriptor_weight":2,"zoomout":{"descriptor_extra_passes":7}}"#).is_ok());
+    for bad in ["-1", "1e999"] {
+        assert!(MatchOptions::from_json(&format!(r#"{{"hks_descriptor_weight":{bad}}}"#)).is_err(), "{bad}");
+    }
     assert!(MatchOptions::from_json(r#"{"polish_turns":[10,0]}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"polish_gate":0.5,"polish_turns":[15]}"#).is_ok());
     assert!(MatchOptions::from_json(r#"{"channels":"hks","selection_levels":1}"#).is_ok());

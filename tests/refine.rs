@@ -268,7 +268,7 @@ fn a_descriptor_term_pulls_the_refinement_off_misplaced_anchors() {
     let mean = curvature.iter().sum::<f64>() / n;
     let spread = (curvature.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n).sqrt();
     let d: Vec<f64> = curvature.iter().map(|x| ((x - mean) / spread).clamp(-3.0, 3.0)).collect();
-    let descriptors = Descriptors { source: &d, target: &d, dims: 1 };
+    let descriptors = Descriptors { source: &d, target: &d, dims: 1, capped: 1 };
     let one = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 20.0, reanchor_passes: 0, ..ZoomOutOptions::default() };
     let p = Progress::none();
     let run = |weight: f64, with: Option<Descriptors>| {
@@ -287,7 +287,7 @@ fn a_descriptor_term_pulls_the_refinement_off_misplaced_anchors() {
         assert!(e.0 < 0.7 * plain.0 && e.1 < 0.7 * plain.1, "weight {w}: {e:?} against {plain:?}");
     }
     // descriptors of the wrong length and weights that are not finite and >= 0 are refused
-    let short = Descriptors { source: &d[1..], target: &d, dims: 1 };
+    let short = Descriptors { source: &d[1..], target: &d, dims: 1, capped: 1 };
     let e = zoomout_pair(&b, &b, &forward, &backward, Some(anchors), Some(short), &ZoomOutOptions { descriptor_weight: 2.0, ..one.clone() }, &p, "t");
     assert!(matches!(e, Err(cubecorr::Error::InvalidOption { .. })), "{e:?}");
     for bad in [-1.0, f64::NAN, f64::INFINITY] {
@@ -298,6 +298,50 @@ fn a_descriptor_term_pulls_the_refinement_off_misplaced_anchors() {
         let e = zoomout_pair(&b, &b, &forward, &backward, Some(anchors), Some(descriptors), &ZoomOutOptions { descriptor_cap: Some(bad), ..one.clone() }, &p, "t");
         assert!(matches!(&e, Err(cubecorr::Error::InvalidOption { .. }) if e.as_ref().unwrap_err().to_string().contains("descriptor_cap")), "{bad}: {e:?}");
     }
+}
+
+#[test]
+fn descriptor_columns_past_the_capped_ones_count_only_in_the_first_passes() {
+    // the set-up of `a_descriptor_term_pulls_the_refinement_off_misplaced_anchors`, three passes, with a
+    // second descriptor column that the two copies do not share (seeded noise, a different draw on each):
+    // with `descriptor_extra_passes` 0 it is never counted (the refinement of the first column alone, map
+    // for map); counted in every pass it pulls the maps off the truth
+    let TurnedAnchors { mesh, basis: b, unit, turned, forward, backward } = turned_anchors();
+    let anchors = cubecorr::refine::Anchors { source: &turned, target: &unit.positions };
+    let curvature = smoothed_mean_curvature(&mesh, CURVATURE_SMOOTHING).expect("curvature");
+    let n = curvature.len() as f64;
+    let mean = curvature.iter().sum::<f64>() / n;
+    let spread = (curvature.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n).sqrt();
+    let d: Vec<f64> = curvature.iter().map(|x| ((x - mean) / spread).clamp(-3.0, 3.0)).collect();
+    let mut state = 0x2545f4914f6cdd1d_u64;
+    let mut noise = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
+    };
+    let (mut with_s, mut with_t) = (Vec::new(), Vec::new());
+    for &x in &d {
+        with_s.extend([x, noise()]);
+        with_t.extend([x, noise()]);
+    }
+    let alone = Descriptors { source: &d, target: &d, dims: 1, capped: 1 };
+    let two = Descriptors { source: &with_s, target: &with_t, dims: 2, capped: 1 };
+    let opts = ZoomOutOptions { k_start: 10, k_end: 60, step: 10, anchor_weight: 20.0, reanchor_passes: 2, descriptor_weight: 2.0, ..ZoomOutOptions::default() };
+    let p = Progress::none();
+    let run = |with: Descriptors, extra: usize| {
+        let (f, bw) = zoomout_pair(&b, &b, &forward, &backward, Some(anchors), Some(with), &ZoomOutOptions { descriptor_extra_passes: extra, ..opts.clone() }, &p, "t").expect("pair");
+        (f.vertices, bw.vertices)
+    };
+    let first = run(alone, 0);
+    assert_eq!(run(two, 0), first, "the noise column past the capped one counted with 0 extra passes");
+    let distance = |m: &(Vec<usize>, Vec<usize>)| mean_distance(&mesh, &m.0) + mean_distance(&mesh, &m.1);
+    let noisy = run(two, 3);
+    println!("mean distance to the identity, forward + backward: the first column alone {:.4}, the noise counted in every pass {:.4} sqrt(area)", distance(&first), distance(&noisy));
+    assert!(distance(&noisy) > 1.5 * distance(&first), "{} against {}", distance(&noisy), distance(&first));
+    // more capped columns than columns are refused
+    let e = zoomout_pair(&b, &b, &forward, &backward, Some(anchors), Some(Descriptors { capped: 2, ..alone }), &opts, &p, "t");
+    assert!(matches!(e, Err(cubecorr::Error::InvalidOption { .. })), "{e:?}");
 }
 
 #[test]

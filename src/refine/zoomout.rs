@@ -193,6 +193,13 @@ pub struct ZoomOutOptions {
     /// -> 0.0459, p99 0.072 -> 0.244, 1170 vertices of one side of the body's front slid by about 0.05
     /// sqrt(area); with it 0.0155 / 0.071).
     pub descriptor_cap: Option<f64>,
+    /// How many passes, in order (the first, then the re-anchored ones), count the descriptor columns past
+    /// [`Descriptors::capped`] (for the pipeline: the HKS columns of `MatchOptions::hks_descriptor_weight`);
+    /// the later passes count only the capped ones. The HKS tells a wrongly placed region from the right
+    /// one where the registration left it far off (TOSCA cat1 -> cat9's head), but nudges the last
+    /// passes' fine placement off where the pose has changed it (Sumner lion-04 -> lion-06). Default
+    /// **2** (docs/registration.md section 45).
+    pub descriptor_extra_passes: usize,
 }
 
 impl Default for ZoomOutOptions {
@@ -213,6 +220,7 @@ impl Default for ZoomOutOptions {
             symmetric_search: true,
             descriptor_weight: 2.0,
             descriptor_cap: Some(1.0),
+            descriptor_extra_passes: 2,
         }
     }
 }
@@ -275,6 +283,11 @@ pub struct Descriptors<'a> {
     pub target: &'a [f64],
     /// Columns (>= 1).
     pub dims: usize,
+    /// How many leading columns the descents' cap ([`ZoomOutOptions::descriptor_cap`]) bounds, together
+    /// (`<= dims`): a descent counts `min(sum of their squared differences, cap)` plus the whole squared
+    /// difference of every later column (for the pipeline: 1, the curvature; the HKS columns of
+    /// `MatchOptions::hks_descriptor_weight` are not capped).
+    pub capped: usize,
 }
 
 /// Positions that tie the refined map to the input map's geometry: `source[i]` and `target[j]` in one
@@ -475,6 +488,8 @@ pub fn zoomout_pair(
         from: d.source,
         onto: d.target,
         dims: d.dims,
+        used: d.dims,
+        capped: d.capped,
         weight: opts.descriptor_weight,
         cap: opts.descriptor_cap.unwrap_or(f64::INFINITY),
     });
@@ -503,6 +518,16 @@ pub fn zoomout_pair(
             (Some(a), Some((from_s, from_t))) => (Some((&from_s[..], a.target)), Some((&from_t[..], a.source))),
             (Some(a), None) => (Some((a.source, a.target)), Some((a.target, a.source))),
             (None, _) => (None, None),
+        };
+        // past the first `descriptor_extra_passes` passes only the capped columns count
+        let (fwd_terms, bwd_terms) = match index < opts.descriptor_extra_passes {
+            true => (fwd_terms, bwd_terms),
+            false => (fwd_terms.map(DescriptorTerm::capped_only), bwd_terms.map(DescriptorTerm::capped_only)),
+        };
+        // past the first `descriptor_extra_passes` passes only the capped columns count
+        let (fwd_terms, bwd_terms) = match index < opts.descriptor_extra_passes {
+            true => (fwd_terms, bwd_terms),
+            false => (fwd_terms.map(DescriptorTerm::capped_only), bwd_terms.map(DescriptorTerm::capped_only)),
         };
         for &k in &pass.sizes {
             // the previous round's embeddings (n x k each) are not needed any more: freed before this round's
@@ -635,10 +660,16 @@ fn active_anchors<'a>(anchors: Option<Anchors<'a>>, n_s: usize, n_t: usize, opts
 fn active_descriptors<'a>(descriptors: Option<Descriptors<'a>>, n_s: usize, n_t: usize, opts: &ZoomOutOptions) -> Result<Option<Descriptors<'a>>> {
     match descriptors {
         Some(d) if opts.descriptor_weight > 0.0 => {
-            if d.dims == 0 || d.source.len() != n_s * d.dims || d.target.len() != n_t * d.dims {
+            if d.dims == 0 || d.capped > d.dims || d.source.len() != n_s * d.dims || d.target.len() != n_t * d.dims {
                 return Err(crate::Error::InvalidOption {
                     name: "zoomout",
-                    message: format!("descriptors of {} / {} values in {} columns, bases of {n_s} / {n_t} vertices", d.source.len(), d.target.len(), d.dims),
+                    message: format!(
+                        "descriptors of {} / {} values in {} columns ({} capped), bases of {n_s} / {n_t} vertices",
+                        d.source.len(),
+                        d.target.len(),
+                        d.dims,
+                        d.capped
+                    ),
                 });
             }
             Ok(Some(d))
@@ -680,22 +711,39 @@ struct Reverse<'a> {
 
 /// The descriptor term of one direction's search ([`ZoomOutOptions::descriptor_weight`]): `from`'s row
 /// `i` against `onto`'s row `j` (row-major, `dims` columns each), times `weight` (before the `sqrt 2` of a
-/// search by both residuals); a descent counts at most `cap` of the squared difference
-/// ([`ZoomOutOptions::descriptor_cap`], infinite when off).
+/// search by both residuals), counting the first `used` columns; a descent counts at most `cap` of the
+/// squared difference of the first `capped` columns ([`ZoomOutOptions::descriptor_cap`], infinite when
+/// off) and the whole of the rest.
 #[derive(Clone, Copy)]
 struct DescriptorTerm<'a> {
     from: &'a [f64],
     onto: &'a [f64],
     dims: usize,
+    /// The leading columns counted (`capped <= used <= dims`).
+    used: usize,
+    capped: usize,
     weight: f64,
     cap: f64,
 }
 
 impl DescriptorTerm<'_> {
-    /// `min(|from[i] - onto[j]|^2, cap)`, unweighted, summed column by column in order.
+    /// The same term counting only the capped columns.
+    fn capped_only(self) -> Self {
+        Self { used: self.capped, ..self }
+    }
+
+    /// `min(capped columns' |from[i] - onto[j]|^2, cap)` plus the rest's, unweighted, each part summed
+    /// column by column in order.
     fn squared(&self, i: usize, j: usize) -> f64 {
         let d = self.dims;
-        self.from[i * d..(i + 1) * d].iter().zip(&self.onto[j * d..(j + 1) * d]).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().min(self.cap)
+        let u = self.used;
+        let pairs = || self.from[i * d..i * d + u].iter().zip(&self.onto[j * d..j * d + u]).map(|(a, b)| (a - b) * (a - b));
+        let capped = pairs().take(self.capped).sum::<f64>().min(self.cap);
+        if self.capped >= u {
+            capped
+        } else {
+            capped + pairs().skip(self.capped).sum::<f64>()
+        }
     }
 }
 
@@ -732,7 +780,7 @@ impl RowSearch<'_> {
         let &Self { onto, anchors, embedding, reverse, k, descriptors, .. } = self;
         // the descriptors' weight, grown by sqrt 2 as the anchors' with the reverse residual
         let wd = descriptors.map_or(0.0, |t| if reverse.is_some() { t.weight * std::f64::consts::SQRT_2 } else { t.weight });
-        let extra = if anchors.is_some() { 3 } else { 0 } + descriptors.map_or(0, |t| t.dims);
+        let extra = if anchors.is_some() { 3 } else { 0 } + descriptors.map_or(0, |t| t.used);
         let d = k + extra + if reverse.is_some() { k } else { 0 };
         let mut points = Vec::with_capacity(onto.n * d);
         // the anchor coordinates first: a far candidate is then rejected at the distance's first early-exit
@@ -742,7 +790,7 @@ impl RowSearch<'_> {
                 points.extend((w * a[v]).to_array());
             }
             if let Some(t) = descriptors {
-                points.extend(t.onto[v * t.dims..(v + 1) * t.dims].iter().map(|x| wd * x));
+                points.extend(t.onto[v * t.dims..v * t.dims + t.used].iter().map(|x| wd * x));
             }
             points.extend_from_slice(onto.row(v, k));
             if let Some(r) = reverse {
@@ -756,7 +804,7 @@ impl RowSearch<'_> {
                 q.extend((w * a[i]).to_array());
             }
             if let Some(t) = descriptors {
-                q.extend(t.from[i * t.dims..(i + 1) * t.dims].iter().map(|x| wd * x));
+                q.extend(t.from[i * t.dims..i * t.dims + t.used].iter().map(|x| wd * x));
             }
             q.extend_from_slice(&embedding[i * k..(i + 1) * k]);
             if let Some(r) = reverse {
