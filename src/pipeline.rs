@@ -1061,7 +1061,7 @@ fn nearest_pair_maps(reg: &optical_flow::Registration, source: &TriMesh, target:
 
 /// `maps` from `source` to `target` refined by ZoomOut ([`refine::zoomout_pair`]) in the shapes' spectral
 /// `bases` (source, target), anchored on the registered spheres of `reg`, with the descriptor term of
-/// `descriptors` (source's, target's; [`curvature_descriptors`]) when given; vertex maps, so each point is
+/// `descriptors` (source's, target's, columns; [`refinement_descriptors`]) when given; vertex maps, so each point is
 /// its vertex.
 #[allow(clippy::too_many_arguments)]
 fn refined_pair_maps(
@@ -1097,30 +1097,26 @@ fn refined_pair_maps(
     })
 }
 
-/// The descriptors of the refinement's descriptor term ([`ZoomOutOptions::descriptor_weight`]) from the
-/// smoothed mean curvatures of both shapes (#Vs and #Vt, [`smoothed_mean_curvature`] at
-/// [`CURVATURE_SMOOTHING`], units of 1/sqrt(area)): standardised over both shapes together (one mean and one
-/// standard deviation over all #Vs + #Vt vertices, each vertex counted once), then clamped to +-3 standard
-/// deviations, so that a few sharp tips do not outweigh the rest. The curvatures are those of the
-/// unit-area copies, so the descriptors do not change with the inputs' scale. One column each.
-fn curvature_descriptors(source: &[f64], target: &[f64]) -> (Vec<f64>, Vec<f64>) {
+/// One column of the refinement's descriptors ([`ZoomOutOptions::descriptor_weight`]) from a signal on both
+/// shapes (#Vs and #Vt values): standardised over both shapes together (one mean and one standard
+/// deviation over all #Vs + #Vt vertices, each vertex counted once), clamped to +-[`DESCRIPTOR_CLAMP`]
+/// standard deviations, so that a few sharp tips do not outweigh the rest, then times `scale`.
+fn descriptor_column(source: &[f64], target: &[f64], scale: f64) -> (Vec<f64>, Vec<f64>) {
     let (mean, variance) = crate::math::joint_mean_variance(source, target);
     let spread = variance.sqrt().max(f64::MIN_POSITIVE);
-    let standardised = |v: &[f64]| v.iter().map(|x| ((x - mean) / spread).clamp(-CURVATURE_DESCRIPTOR_CLAMP, CURVATURE_DESCRIPTOR_CLAMP)).collect();
+    let standardised = |v: &[f64]| v.iter().map(|x| ((x - mean) / spread).clamp(-DESCRIPTOR_CLAMP, DESCRIPTOR_CLAMP) * scale).collect();
     (standardised(source), standardised(target))
 }
 
-/// The refinement's descriptors: the [`curvature_descriptors`] of the curvatures `(hs, ht)` (the one
-/// capped column), then, with `hks_weight > 0`, one more column per HKS channel (`cs`, `ct`: the shapes'
-/// channels, each #V), standardised and clamped the same way and scaled by `hks_weight`. Returns
-/// `(source, target, dims)`, row-major `#V x dims`.
+/// The refinement's descriptors: first the [`descriptor_column`] of the smoothed mean curvatures `(hs,
+/// ht)` ([`smoothed_mean_curvature`] at [`CURVATURE_SMOOTHING`] of the unit-area copies, units of
+/// 1/sqrt(area), so the column does not change with the inputs' scale; the one capped column), then, with
+/// `hks_weight > 0`, the column of each HKS channel (`cs`, `ct`: the shapes' channels, each #V) times
+/// `hks_weight`. Returns `(source, target, dims)`, row-major `#V x dims`.
 fn refinement_descriptors(hs: &[f64], ht: &[f64], cs: &[Vec<f64>], ct: &[Vec<f64>], hks_weight: f64) -> (Vec<f64>, Vec<f64>, usize) {
-    let mut columns = vec![curvature_descriptors(hs, ht)];
+    let mut columns = vec![descriptor_column(hs, ht, 1.0)];
     if hks_weight > 0.0 {
-        for (a, b) in cs.iter().zip(ct) {
-            let (a, b) = curvature_descriptors(a, b);
-            columns.push((a.iter().map(|x| x * hks_weight).collect(), b.iter().map(|x| x * hks_weight).collect()));
-        }
+        columns.extend(cs.iter().zip(ct).map(|(a, b)| descriptor_column(a, b, hks_weight)));
     }
     let dims = columns.len();
     let source = (0..hs.len()).flat_map(|i| columns.iter().map(move |c| c.0[i])).collect();
@@ -1128,8 +1124,8 @@ fn refinement_descriptors(hs: &[f64], ht: &[f64], cs: &[Vec<f64>], ct: &[Vec<f64
     (source, target, dims)
 }
 
-/// Where [`curvature_descriptors`] clamps the standardised curvature, in standard deviations.
-const CURVATURE_DESCRIPTOR_CLAMP: f64 = 3.0;
+/// Where [`descriptor_column`] clamps a standardised signal, in standard deviations.
+const DESCRIPTOR_CLAMP: f64 = 3.0;
 
 /// A mesh's vertex positions scaled to unit total area ([`TriMesh::unit_area_normalization`]'s
 /// scale; not centred, as only distances are taken from them): length n, unit sqrt(area).

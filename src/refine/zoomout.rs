@@ -171,9 +171,9 @@ pub struct ZoomOutOptions {
     /// Weight `w_d` of the descriptor term of [`zoomout_pair`]'s searches (finite, >= 0; only where
     /// [`Descriptors`] are given): the search adds `w_d^2 |d_S[i] - d_T[j]|^2` to the spectral residual and
     /// the anchor term (`2 w_d^2 |...|^2` with [`ZoomOutOptions::symmetric_search`], as the anchors' weight
-    /// grows by `sqrt 2` there), in every round and pass. The pipeline's descriptor is the smoothed signed
-    /// mean curvature of both shapes, standardised over both together (`crate::pipeline`'s
-    /// `curvature_descriptors`), so `w_d` weighs one standard deviation of it against the spectral
+    /// grows by `sqrt 2` there), in every round and pass. The pipeline's descriptor's first column is the
+    /// smoothed signed mean curvature of both shapes, standardised over both together (`crate::pipeline`'s
+    /// `refinement_descriptors`), so `w_d` weighs one standard deviation of it against the spectral
     /// residual (eigenfunctions of order 1) and the anchor chord times [`ZoomOutOptions::anchor_weight`].
     /// The spectral coordinates and the anchors barely tell a slid map from the truth where the
     /// registration has moved a whole region (Sumner lion-04 -> lion-06: mean NGE 0.048, HKS agreement
@@ -518,11 +518,6 @@ pub fn zoomout_pair(
             (Some(a), Some((from_s, from_t))) => (Some((&from_s[..], a.target)), Some((&from_t[..], a.source))),
             (Some(a), None) => (Some((a.source, a.target)), Some((a.target, a.source))),
             (None, _) => (None, None),
-        };
-        // past the first `descriptor_extra_passes` passes only the capped columns count
-        let (fwd_terms, bwd_terms) = match index < opts.descriptor_extra_passes {
-            true => (fwd_terms, bwd_terms),
-            false => (fwd_terms.map(DescriptorTerm::capped_only), bwd_terms.map(DescriptorTerm::capped_only)),
         };
         // past the first `descriptor_extra_passes` passes only the capped columns count
         let (fwd_terms, bwd_terms) = match index < opts.descriptor_extra_passes {
