@@ -319,9 +319,10 @@ fn the_rotation_polish_mends_a_far_off_rotation() {
         let e = evaluate_forward(&tgt, &r.forward, &vec![false; r.forward.len()], &GroundTruth::Identity, &Progress::none()).expect("evaluate");
         (r.report, e.all.mean)
     };
-    // the re-registration off in both runs: it mends much of the same rotation (docs/registration.md
-    // section 24), and this test is of the polish
-    let defaults = MatchOptions { reregister_gate: None, ..MatchOptions::default() };
+    // the re-registration and the refinement's HKS columns off in both runs: each mends much of the same
+    // rotation's map (docs/registration.md sections 24 and 45: with the HKS columns and no polish, measured
+    // 0.0160 against 0.0131 polished), and this test is of the polish
+    let defaults = MatchOptions { reregister_gate: None, hks_descriptor_weight: 0.0, ..MatchOptions::default() };
     let (plain, plain_mean) = mean_of(&MatchOptions { polish_gate: None, ..defaults.clone() });
     assert!(plain.polish.is_none(), "the polish was off");
     assert!(polish_fractions.borrow().is_empty());
