@@ -318,7 +318,7 @@ pub struct MatchOptions {
     /// ([`ZoomOutOptions::descriptor_cap`] bounds the curvature's alone) and count only in the first
     /// [`ZoomOutOptions::descriptor_extra_passes`] passes. The finer HKS channels tell a region the
     /// registration left far off from its true place (TOSCA cat1 -> cat9's head), where the curvature
-    /// alone does not. Default **2** (docs/registration.md section 45: the 55 TOSCA cat pairs 0.0199 -> 0.0191 on
+    /// alone does not. Default **2** (docs/registration.md section 45: the 55 TOSCA cat pairs 0.0199 -> 0.0192 on
     /// the consistent rows, cat2 -> cat9 p99 0.165 -> 0.083; Sumner cat 0.0106 -> 0.0105, lion 0.0061 ->
     /// 0.0061).
     pub hks_descriptor_weight: f64,
