@@ -322,6 +322,23 @@ pub struct MatchOptions {
     /// the consistent rows, cat2 -> cat9 p99 0.165 -> 0.083; Sumner cat 0.0106 -> 0.0105, lion 0.0061 ->
     /// 0.0061).
     pub hks_descriptor_weight: f64,
+    /// Gate of the thorough refinement (HKS agreement of the returned maps, [`MapAgreement::hks`],
+    /// correlation units; `None` = off; only with the `zoomout` refinement and a positive
+    /// [`ZoomOutOptions::descriptor_weight`]). When the maps the refinement (and re-registration) ends with
+    /// agree less than this, the refinement runs again from the registration's nearest-vertex maps, every
+    /// search of its first pass exact ([`ZoomOutOptions::descent_from`] past [`ZoomOutOptions::k_end`]) and
+    /// the HKS columns at [`MatchOptions::thorough_hks_descriptor_weight`]; its maps are kept when their
+    /// HKS agreement is higher and their curvature agreement ([`MapAgreement::curvature`]) is not lower.
+    /// The first pass's descents stop in the valley the registration left a region in; the exact search
+    /// finds the descriptors' better fit elsewhere (TOSCA cat1 -> cat9's head: mean NGE 0.0379 -> 0.0303,
+    /// p99 0.217 -> 0.143, agreement 0.967 -> 0.979). It costs a second refinement with an exact first
+    /// pass, so only pairs whose maps agree poorly pay it. Default **`Some(0.98)`** (docs/registration.md
+    /// section 46: of the 284 TOSCA test pairs 6 under it, 5 kept, none worse by more than 0.001; no Sumner
+    /// pair under it).
+    pub thorough_gate: Option<f64>,
+    /// Weight of each HKS channel in the thorough refinement's descriptor ([`MatchOptions::thorough_gate`];
+    /// as [`MatchOptions::hks_descriptor_weight`], finite, >= 0). Default **3**.
+    pub thorough_hks_descriptor_weight: f64,
     /// Parameters of the ZoomOut refinement inside the candidate selection
     /// ([`SelectionCriterion::RefinedCurvature`], [`SelectionCriterion::ExtremitiesOrRefinedDistortion`]):
     /// each candidate's coarse maps are refined with these before they are scored. Default
@@ -410,6 +427,8 @@ impl Default for MatchOptions {
             reregister_fusion: Some(0.08),
             zoomout: ZoomOutOptions::default(),
             hks_descriptor_weight: 2.0,
+            thorough_gate: Some(0.98),
+            thorough_hks_descriptor_weight: 3.0,
             selection_zoomout: selection_zoomout_default(),
         }
     }
@@ -451,6 +470,12 @@ impl MatchOptions {
         }
         if !(self.hks_descriptor_weight.is_finite() && self.hks_descriptor_weight >= 0.0) {
             return bad("hks_descriptor_weight", format!("must be finite and >= 0, got {}", self.hks_descriptor_weight));
+        }
+        if !(self.thorough_hks_descriptor_weight.is_finite() && self.thorough_hks_descriptor_weight >= 0.0) {
+            return bad("thorough_hks_descriptor_weight", format!("must be finite and >= 0, got {}", self.thorough_hks_descriptor_weight));
+        }
+        if self.thorough_gate.is_some_and(|g| !g.is_finite()) {
+            return bad("thorough_gate", format!("must be finite, got {:?}", self.thorough_gate));
         }
         if self.align_channels == 0 {
             return bad("align_channels", "must be at least 1".into());
@@ -678,6 +703,11 @@ pub struct MatchReport {
     /// The re-registrations from the refined maps ([`MatchOptions::reregister_gate`]), one per round looked
     /// at, in order: every one but the last was kept; empty when off.
     pub reregistration: Vec<ReregistrationReport>,
+    /// The agreement of the returned maps ([`MapAgreement`]; `None` without the `zoomout` refinement or
+    /// its descriptor term, whose curvatures it needs).
+    pub agreement: Option<MapAgreement>,
+    /// The thorough refinement ([`MatchOptions::thorough_gate`]): `None` when off or over its gate.
+    pub thorough: Option<ThoroughReport>,
     /// Landmark pairs `(source vertex, target vertex)` whose geodesic distances were added as channels
     /// ([`MatchOptions::landmark_weight`]; empty when off or when no extremities matched).
     pub landmarks: Vec<(usize, usize)>,
@@ -719,6 +749,17 @@ pub struct PolishReport {
     /// Coarse registrations run for the polish, the one that measured the kept rotation's residual
     /// included.
     pub trials: usize,
+}
+
+/// What the thorough refinement did ([`MatchOptions::thorough_gate`]).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub struct ThoroughReport {
+    /// The agreement of the maps it started from (the refinement's, or the re-registration's).
+    pub before: MapAgreement,
+    /// The agreement of its own maps.
+    pub after: MapAgreement,
+    /// Whether its maps were kept (higher HKS agreement, curvature agreement not lower).
+    pub kept: bool,
 }
 
 /// What the re-registration from the refined maps did ([`MatchOptions::reregister_gate`]).
@@ -1000,6 +1041,10 @@ pub const STAGE_POLISH: &str = "rotation polish";
 /// only above its gate): in round `k` (from 0) of at most `n` ([`MatchOptions::reregister_rounds`]), `k / n`
 /// while the registration runs again and `(k + 0.5) / n` while its maps are refined; 1 when the rounds end.
 pub const STAGE_REREGISTRATION: &str = "re-registration";
+
+/// Progress stage name of the thorough refinement ([`MatchOptions::thorough_gate`]; only under its gate):
+/// the fraction of its rounds.
+pub const STAGE_THOROUGH: &str = "thorough refinement";
 
 /// Most re-registrations one match may run ([`MatchOptions::reregister_rounds`]).
 pub const MAX_REREGISTER_ROUNDS: usize = 5;
@@ -1946,6 +1991,7 @@ pub async fn match_prepared_async(
     let mut maps = nearest_pair_maps(&reg, source, target, progress)?;
     timer.mark("maps");
     let mut reregistration = Vec::new();
+    let (mut agreement, mut thorough) = (None, None);
     if options.refinement == Refinement::Zoomout {
         let bases = bases.take().unwrap_or_else(|| spectral_bases(src, tgt));
         // the refinement's descriptors, from the curvatures the selection and the re-registration use too
@@ -2044,6 +2090,28 @@ pub async fn match_prepared_async(
         if rounds > 0 {
             timer.mark(STAGE_REREGISTRATION);
         }
+        if descriptors.is_some() {
+            let (hs, ht) = match &curvatures {
+                Some(c) => c,
+                None => curvatures.insert(curvatures_of()?),
+            };
+            let before = MapAgreement::of(&maps.forward_vertices, &maps.backward_vertices, (hs, ht), src, tgt);
+            agreement = Some(before);
+            if options.thorough_gate.is_some_and(|gate| before.hks < gate) {
+                let nearest = nearest_pair_maps(&reg, source, target, progress)?;
+                let descriptors = refinement_descriptors(hs, ht, &src.channels, &tgt.channels, options.thorough_hks_descriptor_weight);
+                let zoomout = ZoomOutOptions { descent_from: usize::MAX, ..options.zoomout.clone() };
+                let again = refined_pair_maps(&nearest, &reg, source, target, &bases, Some(&descriptors), &zoomout, progress, STAGE_THOROUGH)?;
+                let after = MapAgreement::of(&again.forward_vertices, &again.backward_vertices, (hs, ht), src, tgt);
+                let kept = after.hks > before.hks && after.curvature >= before.curvature;
+                if kept {
+                    maps = again;
+                    agreement = Some(after);
+                }
+                thorough = Some(ThoroughReport { before, after, kept });
+                timer.mark(STAGE_THOROUGH);
+            }
+        }
     }
     let PairMaps { forward, forward_vertices, backward, backward_vertices, changed: refinement_changed } = maps;
     let (gpu_solves, cpu_solves) = {
@@ -2065,6 +2133,8 @@ pub async fn match_prepared_async(
         realign_degrees,
         polish,
         reregistration,
+        agreement,
+        thorough,
         landmarks,
         extremity_counts,
         refinement_changed,

@@ -333,6 +333,13 @@ fn bad_options_are_errors() {
     for bad in ["-1", "1e999"] {
         assert!(MatchOptions::from_json(&format!(r#"{{"hks_descriptor_weight":{bad}}}"#)).is_err(), "{bad}");
     }
+    // the thorough refinement (docs/registration.md section 46): an HKS-agreement gate (finite, or null for
+    // off) and a finite HKS weight >= 0
+    assert!(MatchOptions::from_json(r#"{"thorough_gate":null,"thorough_hks_descriptor_weight":0}"#).is_ok());
+    assert!(MatchOptions::from_json(r#"{"thorough_gate":0.98,"thorough_hks_descriptor_weight":3}"#).is_ok());
+    for bad in [r#"{"thorough_gate":1e999}"#, r#"{"thorough_hks_descriptor_weight":-1}"#, r#"{"thorough_hks_descriptor_weight":1e999}"#] {
+        assert!(MatchOptions::from_json(bad).is_err(), "{bad}");
+    }
     assert!(MatchOptions::from_json(r#"{"polish_turns":[10,0]}"#).is_err());
     assert!(MatchOptions::from_json(r#"{"polish_gate":0.5,"polish_turns":[15]}"#).is_ok());
     assert!(MatchOptions::from_json(r#"{"channels":"hks","selection_levels":1}"#).is_ok());

@@ -55,13 +55,18 @@ fn match_pair(a: &str, b: &str) -> Option<(cubecorr::pipeline::MatchReport, f64)
 
 /// [`match_pair`] with other options.
 fn match_pair_with(a: &str, b: &str, options: &MatchOptions) -> Option<(cubecorr::pipeline::MatchReport, f64)> {
+    match_pair_nge(a, b, options).map(|(report, mean, _)| (report, mean))
+}
+
+/// [`match_pair_with`], returning the report, the mean and the p99 NGE over every ground-truth row.
+fn match_pair_nge(a: &str, b: &str, options: &MatchOptions) -> Option<(cubecorr::pipeline::MatchReport, f64, f64)> {
     let (Some(src), Some(tgt)) = (load(a), load(b)) else { return None };
     let rd = |n: &str| std::fs::read_to_string(tosca(&format!("corres/{n}.vts"))).expect("vts");
     let truth = GroundTruth::from_vts(&rd(a), &rd(b)).expect("ground truth");
     let r = run(&src, &tgt, options, &Progress::none()).expect("match");
     let border = vec![false; r.forward.len()];
     let e = evaluate_forward(&tgt, &r.forward, &border, &truth, &Progress::none()).expect("evaluate");
-    Some((r.report, e.all.mean))
+    Some((r.report, e.all.mean, e.all.p99))
 }
 
 fn check_pair(a: &str, b: &str) {
@@ -319,10 +324,11 @@ fn the_rotation_polish_mends_a_far_off_rotation() {
         let e = evaluate_forward(&tgt, &r.forward, &vec![false; r.forward.len()], &GroundTruth::Identity, &Progress::none()).expect("evaluate");
         (r.report, e.all.mean)
     };
-    // the re-registration and the refinement's HKS columns off in both runs: each mends much of the same
-    // rotation's map (docs/registration.md sections 24 and 45: with the HKS columns and no polish, measured
-    // 0.0160 against 0.0131 polished), and this test is of the polish
-    let defaults = MatchOptions { reregister_gate: None, hks_descriptor_weight: 0.0, ..MatchOptions::default() };
+    // the re-registration, the refinement's HKS columns and the thorough refinement off in both runs: each
+    // mends much of the same rotation's map (docs/registration.md sections 24, 45 and 46: with the HKS
+    // columns and no polish, measured 0.0160 against 0.0131 polished; with the thorough refinement and
+    // without the HKS columns 0.0178 against 0.0135), and this test is of the polish
+    let defaults = MatchOptions { reregister_gate: None, hks_descriptor_weight: 0.0, thorough_gate: None, ..MatchOptions::default() };
     let (plain, plain_mean) = mean_of(&MatchOptions { polish_gate: None, ..defaults.clone() });
     assert!(plain.polish.is_none(), "the polish was off");
     assert!(polish_fractions.borrow().is_empty());
@@ -526,4 +532,25 @@ fn cat06_to_cat08_breaks_a_tie_of_the_nudged_scores_by_the_extremities() {
     );
     assert!(r.report.selection_tie, "the pair no longer exercises the tie-break: {scores:?}");
     assert!(e.all.mean < 0.1, "a wrong match: mean NGE {:.3}, scores {scores:?}", e.all.mean);
+}
+
+#[test]
+fn the_thorough_refinement_mends_the_head_of_cat1_to_cat9() {
+    // TOSCA cat1 -> cat9: the registration leaves the head far off and the refinement's descents keep it
+    // there (measured with the thorough refinement off: mean NGE 0.0380, p99 0.218, HKS agreement of the
+    // maps 0.967); under the gate, the thorough refinement's exact first pass with the HKS columns at weight
+    // 3 moves the head (0.0304, p99 0.144; docs/registration.md section 46)
+    let defaults = MatchOptions::default();
+    let Some(gate) = defaults.thorough_gate else { panic!("the thorough refinement should be on by default") };
+    let off = MatchOptions { thorough_gate: None, ..defaults.clone() };
+    let Some((report, mean, p99)) = match_pair_nge("cat1", "cat9", &defaults) else { return };
+    let Some((report_off, mean_off, p99_off)) = match_pair_nge("cat1", "cat9", &off) else { return };
+    println!("cat1 -> cat9: mean NGE {mean:.4}, p99 {p99:.4}, thorough {:?}; off {mean_off:.4} / {p99_off:.4}", report.thorough);
+    let before = report_off.agreement.expect("agreement").hks;
+    assert!(before < gate && report_off.thorough.is_none(), "HKS agreement {before} against the gate {gate}");
+    let thorough = report.thorough.expect("under the gate: the thorough refinement runs");
+    assert!(thorough.kept && thorough.before == report_off.agreement.expect("agreement"), "{thorough:?}");
+    assert!(thorough.after.hks > thorough.before.hks && thorough.after.curvature >= thorough.before.curvature);
+    assert!(p99_off > 0.2, "off, p99 {p99_off}: the pair no longer exercises the thorough refinement");
+    assert!(mean < 0.032 && p99 < 0.15, "with the thorough refinement: mean NGE {mean}, p99 {p99}");
 }

@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 
 use cubecorr::eval::{inconsistent_rows, DistanceTable, GroundTruth, HeatGeodesics, HeatOptions, TRUTH_INCONSISTENCY};
 use cubecorr::evaluate::evaluate_forward_with;
-use cubecorr::pipeline::{match_prepared_with, prepare, FlowEngine, Grid, MatchOptions, PreparedShape, ReregistrationReport};
+use cubecorr::pipeline::{match_prepared_with, prepare, FlowEngine, Grid, MapAgreement, MatchOptions, PreparedShape, ReregistrationReport, ThoroughReport};
 use cubecorr::{Progress, Result, TriMesh};
 
 use super::common::{load, Stopwatch};
@@ -174,6 +174,10 @@ struct Row {
     polish_degrees: Option<f64>,
     /// Each re-registration round looked at (`MatchReport::reregistration`; empty when the gate is off).
     reregistration: Vec<ReregistrationReport>,
+    /// The returned maps' agreement (`MatchReport::agreement`).
+    agreement: Option<MapAgreement>,
+    /// The thorough refinement (`MatchReport::thorough`; `None` when off or over its gate).
+    thorough: Option<ThoroughReport>,
 }
 
 /// What a re-registration round did: `under_gate` (no second registration), `refused` (re-registered, the
@@ -340,6 +344,8 @@ fn run_pair(
         consistent_p99: consistent.p99,
         polish_degrees: result.report.polish.as_ref().map(|p| p.degrees),
         reregistration: result.report.reregistration.clone(),
+        agreement: result.report.agreement,
+        thorough: result.report.thorough,
         ..Row::default()
     })
 }
@@ -370,12 +376,19 @@ fn start_figures(r: &ReregistrationReport) -> String {
     out
 }
 
+/// What the thorough refinement did (`MatchOptions::thorough_gate`): `kept` or `refused`, with the HKS
+/// and curvature agreements before and after, `kept h=0.9640>0.9760 c=0.8550>0.8880`.
+fn thorough_label(t: ThoroughReport) -> String {
+    let verdict = if t.kept { "kept" } else { "refused" };
+    format!("{verdict} h={:.4}>{:.4} c={:.4}>{:.4}", t.before.hks, t.after.hks, t.before.curvature, t.after.curvature)
+}
+
 fn write_tables(dir: &Path, rows: &[Row]) -> Result<()> {
-    let mut csv = String::from("category,source,target,grid,status,mean,median,p95,p99,border_mean,border_count,cqc_05,seconds,eval_seconds,candidates,gt_inconsistent,consistent_mean,consistent_p99,polish_degrees,reregister_degrees,reregistration,reregister_curvature,reregister_starts\n");
+    let mut csv = String::from("category,source,target,grid,status,mean,median,p95,p99,border_mean,border_count,cqc_05,seconds,eval_seconds,candidates,gt_inconsistent,consistent_mean,consistent_p99,polish_degrees,reregister_degrees,reregistration,reregister_curvature,reregister_starts,curvature_agreement,hks_agreement,thorough\n");
     for r in rows {
         let _ = writeln!(
             csv,
-            "{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.4},{:.3},{:.3},{},{},{:.6},{:.6},{},{},{},{},{}",
+            "{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.4},{:.3},{:.3},{},{},{:.6},{:.6},{},{},{},{},{},{},{},{}",
             r.category,
             r.source,
             r.target,
@@ -398,7 +411,10 @@ fn write_tables(dir: &Path, rows: &[Row]) -> Result<()> {
             r.reregistration.iter().map(|x| format!("{:.2}", x.degrees)).collect::<Vec<_>>().join(";"),
             r.reregistration.iter().map(rerun_label).collect::<Vec<_>>().join(";"),
             r.reregistration.iter().map(agreement_change).collect::<Vec<_>>().join(";"),
-            r.reregistration.iter().map(start_figures).collect::<Vec<_>>().join(";")
+            r.reregistration.iter().map(start_figures).collect::<Vec<_>>().join(";"),
+            r.agreement.map(|a| format!("{:.4}", a.curvature)).unwrap_or_default(),
+            r.agreement.map(|a| format!("{:.4}", a.hks)).unwrap_or_default(),
+            r.thorough.map(thorough_label).unwrap_or_default()
         );
     }
     std::fs::write(dir.join("results.csv"), csv)?;
