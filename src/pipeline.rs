@@ -2098,7 +2098,9 @@ pub async fn match_prepared_async(
             let before = MapAgreement::of(&maps.forward_vertices, &maps.backward_vertices, (hs, ht), src, tgt);
             agreement = Some(before);
             if options.thorough_gate.is_some_and(|gate| before.hks < gate) {
-                let nearest = nearest_pair_maps(&reg, source, target, progress)?;
+                // the nearest maps report as the thorough refinement's start (cancellable, no stage repeated)
+                let hold = |_: &str, _: f64| progress.report(STAGE_THOROUGH, 0.0).is_ok();
+                let nearest = nearest_pair_maps(&reg, source, target, &Progress::new(&hold))?;
                 let descriptors = refinement_descriptors(hs, ht, &src.channels, &tgt.channels, options.thorough_hks_descriptor_weight);
                 let zoomout = ZoomOutOptions { descent_from: usize::MAX, ..options.zoomout.clone() };
                 let again = refined_pair_maps(&nearest, &reg, source, target, &bases, Some(&descriptors), &zoomout, progress, STAGE_THOROUGH)?;

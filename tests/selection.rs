@@ -22,7 +22,7 @@ use std::path::PathBuf;
 use cubecorr::eval::GroundTruth;
 use cubecorr::evaluate::evaluate_forward;
 use cubecorr::mesh::io::{read_mesh_file, ReadOptions};
-use cubecorr::pipeline::{run, MatchOptions, SelectionCriterion, STAGE_POLISH};
+use cubecorr::pipeline::{run, MatchOptions, SelectionCriterion, STAGE_POLISH, STAGE_REFINEMENT, STAGE_THOROUGH};
 use cubecorr::refine::ZoomOutOptions;
 use cubecorr::{Progress, TriMesh};
 
@@ -55,15 +55,16 @@ fn match_pair(a: &str, b: &str) -> Option<(cubecorr::pipeline::MatchReport, f64)
 
 /// [`match_pair`] with other options.
 fn match_pair_with(a: &str, b: &str, options: &MatchOptions) -> Option<(cubecorr::pipeline::MatchReport, f64)> {
-    match_pair_nge(a, b, options).map(|(report, mean, _)| (report, mean))
+    match_pair_nge(a, b, options, &Progress::none()).map(|(report, mean, _)| (report, mean))
 }
 
-/// [`match_pair_with`], returning the report, the mean and the p99 NGE over every ground-truth row.
-fn match_pair_nge(a: &str, b: &str, options: &MatchOptions) -> Option<(cubecorr::pipeline::MatchReport, f64, f64)> {
+/// [`match_pair_with`] reporting to `progress`, returning the report, the mean and the p99 NGE over every
+/// ground-truth row.
+fn match_pair_nge(a: &str, b: &str, options: &MatchOptions, progress: &Progress) -> Option<(cubecorr::pipeline::MatchReport, f64, f64)> {
     let (Some(src), Some(tgt)) = (load(a), load(b)) else { return None };
     let rd = |n: &str| std::fs::read_to_string(tosca(&format!("corres/{n}.vts"))).expect("vts");
     let truth = GroundTruth::from_vts(&rd(a), &rd(b)).expect("ground truth");
-    let r = run(&src, &tgt, options, &Progress::none()).expect("match");
+    let r = run(&src, &tgt, options, progress).expect("match");
     let border = vec![false; r.forward.len()];
     let e = evaluate_forward(&tgt, &r.forward, &border, &truth, &Progress::none()).expect("evaluate");
     Some((r.report, e.all.mean, e.all.p99))
@@ -543,8 +544,20 @@ fn the_thorough_refinement_mends_the_head_of_cat1_to_cat9() {
     let defaults = MatchOptions::default();
     let Some(gate) = defaults.thorough_gate else { panic!("the thorough refinement should be on by default") };
     let off = MatchOptions { thorough_gate: None, ..defaults.clone() };
-    let Some((report, mean, p99)) = match_pair_nge("cat1", "cat9", &defaults) else { return };
-    let Some((report_off, mean_off, p99_off)) = match_pair_nge("cat1", "cat9", &off) else { return };
+    let stages = std::cell::RefCell::new(Vec::new());
+    let record = |stage: &str, f: f64| {
+        stages.borrow_mut().push((stage.to_string(), f));
+        true
+    };
+    let Some((report, mean, p99)) = match_pair_nge("cat1", "cat9", &defaults, &Progress::new(&record)) else { return };
+    let Some((report_off, mean_off, p99_off)) = match_pair_nge("cat1", "cat9", &off, &Progress::none()) else { return };
+    // the thorough refinement's progress comes last, rising to 1, with no earlier stage repeated after it
+    let stages = stages.into_inner();
+    let first = stages.iter().position(|(s, _)| s == STAGE_THOROUGH).expect("the thorough refinement reports progress");
+    let thorough_fractions: Vec<f64> = stages[first..].iter().map(|(s, f)| if s == STAGE_THOROUGH { *f } else { f64::NAN }).collect();
+    assert!(thorough_fractions.windows(2).all(|w| w[0] <= w[1]) && thorough_fractions.last() == Some(&1.0), "after the thorough refinement began: {:?}", &stages[first..]);
+    let refinement = stages.iter().position(|(s, _)| s == STAGE_REFINEMENT).expect("the refinement reports progress");
+    assert!(stages[refinement..].iter().all(|(s, _)| s != "maps"), "the maps stage reported again after the refinement");
     println!("cat1 -> cat9: mean NGE {mean:.4}, p99 {p99:.4}, thorough {:?}; off {mean_off:.4} / {p99_off:.4}", report.thorough);
     let before = report_off.agreement.expect("agreement").hks;
     assert!(before < gate && report_off.thorough.is_none(), "HKS agreement {before} against the gate {gate}");
