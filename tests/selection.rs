@@ -14,7 +14,8 @@
 //! curvature prefers is refused. On Sumner lion-05 -> lion-04 the re-registration's curvature agreement
 //! prefers maps whose HKS agreement fell past its bound, and they are refused (section 36); fused with the
 //! first maps (`MatchOptions::reregister_fusion`, on by default) the refused start mends the pair (section
-//! 40); at the default threshold a fused start also lowers lion-06 -> lion-04 (section 42). Run:
+//! 40); at the default threshold a fused start also lowers lion-06 -> lion-04 (section 42). On TOSCA cat1 ->
+//! cat9 the maps' HKS agreement is under the thorough refinement's gate, which mends its head (section 46). Run:
 //! `cargo test --test selection -- --nocapture`.
 
 use std::path::PathBuf;

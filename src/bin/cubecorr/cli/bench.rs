@@ -377,7 +377,7 @@ fn start_figures(r: &ReregistrationReport) -> String {
 }
 
 /// What the thorough refinement did (`MatchOptions::thorough_gate`): `kept` or `refused`, with the HKS
-/// and curvature agreements before and after, `kept h=0.9640>0.9760 c=0.8550>0.8880`.
+/// and curvature agreements before and after (TOSCA cat1 -> cat9: `kept h=0.9674>0.9790 c=0.8597>0.8765`).
 fn thorough_label(t: ThoroughReport) -> String {
     let verdict = if t.kept { "kept" } else { "refused" };
     format!("{verdict} h={:.4}>{:.4} c={:.4}>{:.4}", t.before.hks, t.after.hks, t.before.curvature, t.after.curvature)
